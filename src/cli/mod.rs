@@ -1,0 +1,77 @@
+//! The command line: argument structs (clap) and the function behind each
+//! subcommand. `src/main.rs` only parses, sets up logging and dispatches here.
+
+pub mod demo;
+pub mod inspect;
+
+use clap::{Args, Parser, Subcommand};
+
+/// rhinomorph — statistical morphometrics of the human nasal airway.
+///
+/// From the CT scans or label maps of a population, rhinomorph builds a
+/// deformable-template average airway (Nejati et al., BMC Medical Imaging
+/// 16:55, 2016), measures cross-sectional area per nasal passage, runs
+/// Procrustes / PCA shape statistics on the registered control points, writes
+/// report figures and tables, and exports the average as a CFD-ready surface.
+///
+/// All positions are millimetres; scan space is LPS (+x patient left,
+/// +y posterior, +z superior); NIfTI and RAS files are converted on read.
+#[derive(Debug, Parser)]
+#[command(
+    name = "rhinomorph",
+    version,
+    about,
+    long_about,
+    propagate_version = true
+)]
+pub struct Cli {
+    /// Options every subcommand takes.
+    #[command(flatten)]
+    pub global: GlobalArgs,
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Options shared by all subcommands.
+#[derive(Debug, Args, Clone)]
+pub struct GlobalArgs {
+    /// Print only errors (no progress bars, no summaries on stderr).
+    #[arg(short, long, global = true, conflicts_with = "verbose")]
+    pub quiet: bool,
+    /// More log detail on stderr (-v: debug, -vv: trace).
+    #[arg(short, long, global = true, action = clap::ArgAction::Count)]
+    pub verbose: u8,
+    /// Largest number of voxels a file may claim before reading is refused
+    /// (protects against corrupt or hostile headers).
+    #[arg(long, global = true, default_value_t = 1 << 30, value_name = "N")]
+    pub max_voxels: u64,
+}
+
+impl GlobalArgs {
+    /// Reader limits from the options.
+    pub fn limits(&self) -> crate::io::ReadLimits {
+        crate::io::ReadLimits {
+            max_voxels: self.max_voxels,
+            ..Default::default()
+        }
+    }
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Describe a volume or image file: sizes, geometry (LPS mm), type, labels.
+    Inspect(inspect::InspectArgs),
+    /// Run the whole study on the built-in synthetic cohort (no input files
+    /// needed) and write the report to reports/demo/.
+    Demo(demo::DemoArgs),
+}
+
+/// Runs a parsed command line.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Inspect(a) => inspect::run(&cli.global, a),
+        Command::Demo(a) => demo::run(&cli.global, a),
+    }
+}

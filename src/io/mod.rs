@@ -1,0 +1,75 @@
+//! Readers and writers. No algorithm lives here: files in, typed data out.
+//!
+//! Every reader returns a [`FileError`] naming the file and the problem, and
+//! checks what a header claims against [`ReadLimits`] before allocating.
+
+pub mod atomic;
+pub mod error;
+pub mod limits;
+pub mod nifti;
+pub mod nrrd;
+
+pub use error::{FileError, FileResult, Problem};
+pub use limits::ReadLimits;
+
+use crate::volume::{AnyVolume, Raster};
+use std::path::Path;
+
+/// File formats recognised by name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RasterFormat {
+    /// `.nrrd`, `.nhdr`, `.seg.nrrd`
+    Nrrd,
+    /// `.nii`, `.nii.gz`
+    Nifti,
+}
+
+impl RasterFormat {
+    /// The format a file name implies, if it is a raster format.
+    pub fn from_path(path: &Path) -> Option<Self> {
+        let name = path.file_name()?.to_string_lossy().to_ascii_lowercase();
+        if name.ends_with(".nrrd") || name.ends_with(".nhdr") {
+            Some(Self::Nrrd)
+        } else if name.ends_with(".nii") || name.ends_with(".nii.gz") {
+            Some(Self::Nifti)
+        } else {
+            None
+        }
+    }
+}
+
+/// Reads a 2-D or 3-D raster (NRRD or NIfTI-1), geometry in LPS mm.
+pub fn read_raster(path: impl AsRef<Path>, limits: &ReadLimits) -> FileResult<Raster> {
+    let path = path.as_ref();
+    match RasterFormat::from_path(path) {
+        Some(RasterFormat::Nrrd) => Ok(nrrd::read(path, limits)?.raster),
+        Some(RasterFormat::Nifti) => nifti::read(path, limits),
+        None => Err(FileError::new(
+            path,
+            Problem::Unsupported(
+                "file type (rasters are read from .nrrd, .nhdr, .seg.nrrd, .nii, .nii.gz)".into(),
+            ),
+        )),
+    }
+}
+
+/// Reads a 3-D volume; a 2-D file is an error that says so.
+pub fn read_volume(path: impl AsRef<Path>, limits: &ReadLimits) -> FileResult<AnyVolume> {
+    let path = path.as_ref();
+    read_raster(path, limits)?
+        .into_volume()
+        .map_err(|e| FileError::new(path, e))
+}
+
+/// Writes a 3-D volume as NRRD (gzip) or NIfTI-1 depending on the file name, atomically.
+pub fn write_volume(path: impl AsRef<Path>, volume: &AnyVolume) -> FileResult<()> {
+    let path = path.as_ref();
+    match RasterFormat::from_path(path) {
+        Some(RasterFormat::Nifti) => nifti::write(path, volume),
+        _ => nrrd::write(
+            path,
+            &Raster::Volume(volume.clone()),
+            &nrrd::WriteOptions::default(),
+        ),
+    }
+}

@@ -1,0 +1,3 @@
+//! Report outputs: tables (CSV + Parquet through polars), later figures and the HTML index.
+
+pub mod table;
