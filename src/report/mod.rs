@@ -1,3 +1,4 @@
 //! Report outputs: tables (CSV + Parquet through polars), later figures and the HTML index.
 
+pub mod plot;
 pub mod table;

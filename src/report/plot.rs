@@ -1,0 +1,101 @@
+//! Shared figure plumbing for plotters: an embedded font (DejaVu Sans, so a
+//! fresh machine needs no system fonts), the house style, and atomic SVG + PNG
+//! output of the same drawing.
+
+use crate::io::{FileError, FileResult, Problem, atomic};
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+/// Font family name registered with plotters.
+pub const FONT: &str = "sans-serif";
+
+static REGISTER: Once = Once::new();
+
+/// Registers the embedded DejaVu Sans regular and bold with plotters (idempotent).
+pub fn register_fonts() {
+    REGISTER.call_once(|| {
+        let regular: &'static [u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+        let bold: &'static [u8] = include_bytes!("../../assets/fonts/DejaVuSans-Bold.ttf");
+        plotters::style::register_font(FONT, FontStyle::Normal, regular)
+            .unwrap_or_else(|_| panic!("embedded DejaVuSans.ttf is a valid font"));
+        plotters::style::register_font(FONT, FontStyle::Bold, bold)
+            .unwrap_or_else(|_| panic!("embedded DejaVuSans-Bold.ttf is a valid font"));
+    });
+}
+
+/// A colour-blind-safe palette (Okabe & Ito 2008), cycled by index.
+pub fn palette(i: usize) -> RGBColor {
+    const P: [RGBColor; 8] = [
+        RGBColor(0, 114, 178),   // blue
+        RGBColor(213, 94, 0),    // vermillion
+        RGBColor(0, 158, 115),   // bluish green
+        RGBColor(204, 121, 167), // reddish purple
+        RGBColor(230, 159, 0),   // orange
+        RGBColor(86, 180, 233),  // sky blue
+        RGBColor(240, 228, 66),  // yellow
+        RGBColor(0, 0, 0),       // black
+    ];
+    P[i % P.len()]
+}
+
+/// A figure that can draw itself on any plotters backend.
+pub trait Figure {
+    /// Logical size in pixels (the PNG is written at this size).
+    fn size(&self) -> (u32, u32) {
+        (900, 600)
+    }
+    /// Draws on `root` (already filled white).
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, plotters::coord::Shift>,
+    ) -> Result<(), String>
+    where
+        DB::ErrorType: 'static;
+}
+
+/// Draws `figure` twice, to `STEM.svg` and `STEM.png`, each written atomically.
+pub fn save_svg_png(stem: &Path, figure: &impl Figure) -> FileResult<[PathBuf; 2]> {
+    register_fonts();
+    let size = figure.size();
+    let svg_path = stem.with_extension("svg");
+    let png_path = stem.with_extension("png");
+    let content = |p: &Path, e: String| FileError::new(p, Problem::Content(e));
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE)
+            .map_err(|e| content(&svg_path, e.to_string()))?;
+        figure.draw(&root).map_err(|e| content(&svg_path, e))?;
+        root.present()
+            .map_err(|e| content(&svg_path, e.to_string()))?;
+    }
+    let (w, h) = size;
+    let mut buf = vec![255u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        figure.draw(&root).map_err(|e| content(&png_path, e))?;
+        root.present()
+            .map_err(|e| content(&png_path, e.to_string()))?;
+    }
+    atomic::write_bytes(&svg_path, svg.as_bytes())?;
+    write_png_rgb(&png_path, w, h, &buf)?;
+    Ok([svg_path, png_path])
+}
+
+/// Writes an RGB8 buffer as PNG, atomically.
+pub fn write_png_rgb(path: &Path, width: u32, height: u32, rgb: &[u8]) -> FileResult<()> {
+    let img = image::RgbImage::from_raw(width, height, rgb.to_vec()).ok_or_else(|| {
+        FileError::new(
+            path,
+            Problem::Content("buffer size does not match the image size".into()),
+        )
+    })?;
+    let mut bytes = Vec::new();
+    img.write_to(
+        &mut std::io::Cursor::new(&mut bytes),
+        image::ImageFormat::Png,
+    )
+    .map_err(|e| FileError::new(path, Problem::Content(e.to_string())))?;
+    atomic::write_bytes(path, &bytes)
+}
