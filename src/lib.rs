@@ -14,6 +14,8 @@ pub mod cli;
 pub mod frame;
 pub mod inspect;
 pub mod io;
+pub mod prep;
+pub mod progress;
 pub mod report;
 pub mod runlog;
 pub mod volume;

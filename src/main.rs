@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 fn main() -> ExitCode {
     let cli = rhinomorph::cli::Cli::parse();
+    rhinomorph::progress::set_quiet(cli.global.quiet);
     let level = if cli.global.quiet {
         tracing::Level::ERROR
     } else {

@@ -1,0 +1,365 @@
+//! Airway masks from label maps and from CT (paper, *Airway segmentation*).
+//!
+//! Array contract: inputs are volumes on the scan grid; outputs are
+//! [`AirwayMask`]s on the same grid (`u8` classes, geometry copied).
+//!
+//! CT: air = HU below a threshold. The air in front of the face is connected to
+//! the nasal cavity through the nostrils; it is removed as in the paper by a
+//! morphological **opening with a ball of radius r** (10 mm: larger than the
+//! cavity's wall-to-wall size, smaller than the space outside the face). Only
+//! opened air connected to the anterior face of the field of view counts as
+//! outside (so a wide maxillary sinus or nasopharynx, which a 10 mm ball also
+//! fits, is not removed), it is grown by `r_ε` (2 mm) inside the air to catch
+//! narrow outlier channels such as between nose and upper lip, and removed.
+//! The cavity is then the remaining air component chosen by [`CavitySeed`].
+//! Finally the grown band (not the opened core) is given back within
+//! `restore_mm` of the cavity: the growth only has to sever the thin channels
+//! joining the outside shell of air to the nostrils (the shell then drops out
+//! as a separate component); where it bit into the vestibule it is undone.
+//! Measured on the 9 NasalSeg CT cases (`examples/ct_air_removal.rs`): growth
+//! 2 mm without the give-back kept a median 98.9 % of the cavity air; growth
+//! 3 mm with a 3 mm give-back keeps 99.75 % and removes 99.03 % of the far
+//! outside air (the rest is mostly the frontal sinus, which is anatomy).
+
+use super::PrepError;
+use super::components::{self, Connectivity};
+use super::morph::{self, BorderMode};
+use crate::volume::{Geometry, Volume};
+use ndarray::{Array3, Zip};
+use serde::{Deserialize, Serialize};
+
+/// Class of an airway-mask voxel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum AirwayClass {
+    /// Not airway.
+    Background = 0,
+    /// Right nasal cavity.
+    Right = 1,
+    /// Left nasal cavity.
+    Left = 2,
+    /// Nasopharynx.
+    Nasopharynx = 3,
+    /// Airway whose side is not known (CT or mesh input).
+    Air = 4,
+}
+
+/// An airway mask on the scan grid: `u8` values of [`AirwayClass`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct AirwayMask {
+    /// Classes per voxel.
+    pub classes: Volume<u8>,
+}
+
+impl AirwayMask {
+    /// Airway (any class) as a boolean volume.
+    pub fn airway(&self) -> Array3<bool> {
+        self.classes.data.mapv(|c| c != 0)
+    }
+    /// Number of airway voxels.
+    pub fn count(&self) -> usize {
+        self.classes.data.iter().filter(|c| **c != 0).count()
+    }
+    /// Airway volume in mm³.
+    pub fn volume_mm3(&self) -> f64 {
+        self.count() as f64 * self.classes.geometry.voxel_volume().0
+    }
+    /// The mask as a 0/1 volume (`rhinomorph mask` output: 1 = airway).
+    pub fn binary(&self) -> Volume<u8> {
+        Volume {
+            data: self.classes.data.mapv(|c| u8::from(c != 0)),
+            geometry: self.classes.geometry,
+        }
+    }
+}
+
+/// Label values of the right cavity, left cavity and nasopharynx (NasalSeg: 3, 4, 5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LabelSpec {
+    /// Right nasal cavity.
+    pub right: i32,
+    /// Left nasal cavity.
+    pub left: i32,
+    /// Nasopharynx.
+    pub nasopharynx: i32,
+}
+
+impl Default for LabelSpec {
+    fn default() -> Self {
+        Self {
+            right: 3,
+            left: 4,
+            nasopharynx: 5,
+        }
+    }
+}
+
+/// How the nasal-cavity component is chosen among the air left after
+/// external-air removal.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum CavitySeed {
+    /// The largest remaining air component (6-connected). With the outside air
+    /// removed this is the nasal cavity with the nasopharynx and the sinuses
+    /// whose ostia are open.
+    #[default]
+    Largest,
+}
+
+/// Parameters of the airway mask.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MaskParams {
+    /// Label values (label-map input).
+    pub labels: LabelSpec,
+    /// Air threshold in HU (CT input); the paper varied it from −1000 to −400.
+    pub hu_threshold: f64,
+    /// Radius of the opening ball in mm (paper: r = 10 mm).
+    pub opening_radius_mm: f64,
+    /// Growth of the removed outside region, in mm (paper: the extra erosion r_ε).
+    pub growth_mm: f64,
+    /// Removed air within this distance (mm) of the cavity is given back
+    /// (0 disables); see [`from_ct`].
+    pub restore_mm: f64,
+    /// Components smaller than this (mm³) besides the largest are dropped.
+    pub min_component_mm3: f64,
+    /// Cavity component rule (CT input).
+    pub seed: CavitySeed,
+}
+
+impl Default for MaskParams {
+    fn default() -> Self {
+        Self {
+            labels: LabelSpec::default(),
+            hu_threshold: -400.0,
+            opening_radius_mm: 10.0,
+            growth_mm: 3.0,
+            restore_mm: 3.0,
+            min_component_mm3: 20.0,
+            seed: CavitySeed::Largest,
+        }
+    }
+}
+
+impl MaskParams {
+    /// Checks ranges.
+    pub fn validate(&self) -> Result<(), PrepError> {
+        let bad = |field: &'static str, message: String| Err(PrepError::Param { field, message });
+        if !(self.opening_radius_mm.is_finite() && self.opening_radius_mm > 0.0) {
+            return bad(
+                "opening_radius_mm",
+                format!("{} must be > 0", self.opening_radius_mm),
+            );
+        }
+        if !(self.growth_mm.is_finite() && self.growth_mm >= 0.0) {
+            return bad("growth_mm", format!("{} must be ≥ 0", self.growth_mm));
+        }
+        if !(self.hu_threshold.is_finite() && (-1100.0..=500.0).contains(&self.hu_threshold)) {
+            return bad(
+                "hu_threshold",
+                format!("{} HU is outside −1100…500", self.hu_threshold),
+            );
+        }
+        if !(self.min_component_mm3.is_finite() && self.min_component_mm3 >= 0.0) {
+            return bad(
+                "min_component_mm3",
+                format!("{} must be ≥ 0", self.min_component_mm3),
+            );
+        }
+        let l = self.labels;
+        if l.right == l.left || l.right == l.nasopharynx || l.left == l.nasopharynx {
+            return bad(
+                "labels",
+                format!(
+                    "right, left and nasopharynx labels must differ: {},{},{}",
+                    l.right, l.left, l.nasopharynx
+                ),
+            );
+        }
+        Ok(())
+    }
+}
+
+fn spacing(g: &Geometry) -> [f64; 3] {
+    let s = g.spacing();
+    [s[0].0, s[1].0, s[2].0]
+}
+
+/// Keeps the largest component and those of at least `min_mm3`.
+fn keep_big(set: &Array3<bool>, g: &Geometry, min_mm3: f64) -> Array3<bool> {
+    let c = components::label(set, Connectivity::TwentySix);
+    let largest = c.largest();
+    let vv = g.voxel_volume().0;
+    c.select(|l, n| Some(l) == largest || n as f64 * vv >= min_mm3)
+}
+
+/// Airway mask from a label map: the union of the three labels, keeping side
+/// identity; the largest component plus components above the size threshold.
+pub fn from_labels(labels: &Volume<i32>, params: &MaskParams) -> Result<AirwayMask, PrepError> {
+    params.validate()?;
+    let spec = params.labels;
+    let mut present = std::collections::BTreeSet::new();
+    for &v in labels.data.iter() {
+        if v != 0 {
+            present.insert(v);
+        }
+    }
+    let missing: Vec<i32> = [spec.right, spec.left, spec.nasopharynx]
+        .into_iter()
+        .filter(|l| !present.contains(l))
+        .collect();
+    if missing.len() == 3 || missing.contains(&spec.right) || missing.contains(&spec.left) {
+        return Err(PrepError::MissingLabels {
+            missing,
+            present: present.into_iter().collect(),
+        });
+    }
+    let classes = labels.data.mapv(|v| {
+        if v == spec.right {
+            AirwayClass::Right as u8
+        } else if v == spec.left {
+            AirwayClass::Left as u8
+        } else if v == spec.nasopharynx {
+            AirwayClass::Nasopharynx as u8
+        } else {
+            0
+        }
+    });
+    let keep = keep_big(
+        &classes.mapv(|c| c != 0),
+        &labels.geometry,
+        params.min_component_mm3,
+    );
+    let mut classes = classes;
+    Zip::from(&mut classes).and(&keep).for_each(|c, &k| {
+        if !k {
+            *c = 0;
+        }
+    });
+    Ok(AirwayMask {
+        classes: Volume {
+            data: classes,
+            geometry: labels.geometry,
+        },
+    })
+}
+
+/// What the CT air extraction did, for reports and tests.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CtAirReport {
+    /// Voxels below the threshold.
+    pub air_voxels: usize,
+    /// Voxels removed as outside air (opening + growth).
+    pub removed_voxels: usize,
+    /// Voxels in the final mask.
+    pub kept_voxels: usize,
+    /// Which array face was taken as anterior: (axis, at_max_index).
+    pub anterior_face: (usize, bool),
+}
+
+/// The array face whose outward normal points most anterior (−y in LPS).
+fn anterior_face(g: &Geometry) -> (usize, bool) {
+    let mut best = (0usize, false, f64::NEG_INFINITY);
+    for a in 0..3 {
+        let d = g.directions.column(a);
+        let y = d[1] / d.norm(); // +y = posterior
+        // The face at index 0 has outward normal −d; at max index, +d.
+        for (at_max, score) in [(false, y), (true, -y)] {
+            if score > best.2 {
+                best = (a, at_max, score);
+            }
+        }
+    }
+    (best.0, best.1)
+}
+
+/// Air outside the face: the opening of the air by an r-ball, restricted to its
+/// components that touch the anterior face of the field of view.
+pub fn outside_air(
+    air: &Array3<bool>,
+    g: &Geometry,
+    params: &MaskParams,
+) -> (Array3<bool>, (usize, bool)) {
+    let sp = spacing(g);
+    let opened = morph::open(air, sp, params.opening_radius_mm, BorderMode::Foreground);
+    let face = anterior_face(g);
+    let dim = air.dim();
+    let n = [dim.0, dim.1, dim.2];
+    let idx = if face.1 { n[face.0] - 1 } else { 0 };
+    let mut seeds = Array3::from_elem(dim, false);
+    seeds
+        .index_axis_mut(ndarray::Axis(face.0), idx)
+        .assign(&opened.index_axis(ndarray::Axis(face.0), idx));
+    (
+        components::connected_to(&opened, &seeds, Connectivity::TwentySix),
+        face,
+    )
+}
+
+/// Airway mask from a CT volume in HU, with the outside air removed.
+pub fn from_ct(
+    ct: &Volume<f32>,
+    params: &MaskParams,
+) -> Result<(AirwayMask, CtAirReport), PrepError> {
+    params.validate()?;
+    let g = ct.geometry;
+    let air = ct.data.mapv(|hu| f64::from(hu) < params.hu_threshold);
+    let air_voxels = air.iter().filter(|a| **a).count();
+    if air_voxels == 0 {
+        return Err(PrepError::NoAir {
+            threshold: params.hu_threshold,
+        });
+    }
+    let (outside, face) = outside_air(&air, &g, params);
+    let grown = morph::dilate(&outside, spacing(&g), params.growth_mm);
+    let mut remaining = air.clone();
+    Zip::from(&mut remaining)
+        .and(&grown)
+        .for_each(|r, &o| *r &= !o);
+    let removed_voxels = air_voxels - remaining.iter().filter(|a| **a).count();
+    let c = components::label(&remaining, Connectivity::Six);
+    let Some(cavity) = c.largest() else {
+        return Err(PrepError::NoCavity {
+            threshold: params.hu_threshold,
+        });
+    };
+    let vv = g.voxel_volume().0;
+    if (c.sizes[cavity as usize - 1] as f64 * vv) < 1000.0 {
+        return Err(PrepError::NoCavity {
+            threshold: params.hu_threshold,
+        });
+    }
+    let mut keep = c.select(|l, _| l == cavity);
+    if params.restore_mm > 0.0 {
+        // Give back the removed air within `restore_mm` of the cavity: the growth
+        // only has to cut the thin channels between the outside and the
+        // nostrils; where it bit into the vestibule it is undone here.
+        let near = morph::dilate(&keep, spacing(&g), params.restore_mm);
+        Zip::from(&mut keep)
+            .and(&near)
+            .and(&grown)
+            .and(&outside)
+            .and(&air)
+            .for_each(|k, &n, &gr, &o, &a| {
+                if n && gr && a && !o {
+                    *k = true;
+                }
+            });
+    }
+    let kept_voxels = keep.iter().filter(|k| **k).count();
+    let classes = keep.mapv(|k| if k { AirwayClass::Air as u8 } else { 0 });
+    Ok((
+        AirwayMask {
+            classes: Volume {
+                data: classes,
+                geometry: g,
+            },
+        },
+        CtAirReport {
+            air_voxels,
+            removed_voxels,
+            kept_voxels,
+            anterior_face: face,
+        },
+    ))
+}

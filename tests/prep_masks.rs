@@ -1,0 +1,138 @@
+//! Airway masks on the real NasalSeg data: CT external-air removal scored
+//! against the labels of the same case, and label maps to masks.
+
+mod common;
+
+use rayon::prelude::*;
+use rhinomorph::io::{self, ReadLimits};
+use rhinomorph::prep::PrepError;
+use rhinomorph::prep::mask::{self, MaskParams};
+use rhinomorph::prep::score::score_ct_case;
+use rhinomorph::volume::Volume;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+#[test]
+fn ct_outside_air_is_removed_and_the_cavity_kept_on_all_nine_cases() {
+    let Some(root) = common::shared("data/nasalseg") else {
+        return;
+    };
+    let ids = [
+        "P001", "P016", "P029", "P044", "P059", "P074", "P092", "P105", "P119",
+    ];
+    let params = MaskParams::default();
+    let scores: Vec<(String, f64, f64)> = ids
+        .par_iter()
+        .map(|id| {
+            let ct = io::read_volume(
+                root.join(format!("ct/{id}_img.nrrd")),
+                &ReadLimits::default(),
+            )
+            .unwrap()
+            .to_f64();
+            let ct = Volume {
+                data: ct.data.mapv(|v| v as f32),
+                geometry: ct.geometry,
+            };
+            let labels = io::read_volume(
+                root.join(format!("labels/{id}_seg.nrrd")),
+                &ReadLimits::default(),
+            )
+            .unwrap()
+            .to_labels()
+            .unwrap();
+            let (m, report) = mask::from_ct(&ct, &params).unwrap();
+            assert_eq!(
+                report.anterior_face,
+                (1, false),
+                "{id}: anterior is the y = 0 face in these LPS files"
+            );
+            let s = score_ct_case(&ct, &labels, &m, &params);
+            (id.to_string(), s.kept, s.removed)
+        })
+        .collect();
+    for (id, k, r) in &scores {
+        eprintln!("{id}: kept {:.3} %, removed {:.3} %", 100.0 * k, 100.0 * r);
+        assert!(*k >= 0.97, "{id}: kept {k}");
+        assert!(*r >= 0.95, "{id}: removed {r}");
+    }
+    let kept = median(scores.iter().map(|s| s.1).collect());
+    let removed = median(scores.iter().map(|s| s.2).collect());
+    eprintln!(
+        "median kept {:.3} %, median removed {:.3} %",
+        100.0 * kept,
+        100.0 * removed
+    );
+    assert!(
+        kept >= 0.99 && removed >= 0.99,
+        "medians kept {kept}, removed {removed}"
+    );
+}
+
+#[test]
+fn label_masks_keep_side_identity_and_the_airway_volume() {
+    let Some(root) = common::shared("data/nasalseg") else {
+        return;
+    };
+    let cases: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(root.join("cases.json")).unwrap()).unwrap();
+    let cases = cases["cases"].as_array().unwrap();
+    assert_eq!(cases.len(), 27);
+    cases.par_iter().for_each(|case| {
+        let id = case["id"].as_str().unwrap();
+        let labels = io::read_volume(
+            root.join(format!("labels/{id}_seg.nrrd")),
+            &ReadLimits::default(),
+        )
+        .unwrap()
+        .to_labels()
+        .unwrap();
+        let m = mask::from_labels(&labels, &MaskParams::default()).unwrap();
+        let v = &case["volume_ml"];
+        let expected = v["nasal_cavity_right"].as_f64().unwrap()
+            + v["nasal_cavity_left"].as_f64().unwrap()
+            + v["nasopharynx"].as_f64().unwrap();
+        let got = m.volume_mm3() / 1000.0;
+        // Only stray components below 20 mm³ may go (cases.json rounds to 0.001 mL).
+        assert!(
+            got <= expected + 2e-3 && got >= expected * 0.99,
+            "{id}: mask {got} mL vs labels 3+4+5 {expected} mL"
+        );
+        // Side identity: right cavity voxels are label 3 in the input.
+        for (c, l) in m.classes.data.iter().zip(labels.data.iter()) {
+            match *c {
+                1 => assert_eq!(*l, 3),
+                2 => assert_eq!(*l, 4),
+                3 => assert_eq!(*l, 5),
+                0 => {}
+                other => panic!("{id}: class {other}"),
+            }
+        }
+    });
+}
+
+#[test]
+fn labels_absent_from_the_file_are_listed() {
+    let g = rhinomorph::volume::Geometry::from_spacing([1.0; 3], [0.0; 3]).unwrap();
+    let v = Volume::from_file_order([2, 1, 1], vec![1, 2], g).unwrap();
+    let e = mask::from_labels(&v, &MaskParams::default()).unwrap_err();
+    assert_eq!(
+        e,
+        PrepError::MissingLabels {
+            missing: vec![3, 4, 5],
+            present: vec![1, 2]
+        }
+    );
+    assert!(e.to_string().contains("labels present: [1, 2]"));
+    let ct = Volume::from_file_order([2, 1, 1], vec![40.0f32, 60.0], g).unwrap();
+    let e = mask::from_ct(&ct, &MaskParams::default()).unwrap_err();
+    assert!(e.to_string().contains("no air below -400 HU"), "{e}");
+}
