@@ -10,6 +10,7 @@
 //! Modules follow the pipeline stages (see `ARCHITECTURE.md`): [`io`] reads
 //! and writes files; every stage takes data in and returns data out.
 
+pub mod align;
 pub mod cli;
 pub mod frame;
 pub mod inspect;
