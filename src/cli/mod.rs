@@ -3,6 +3,7 @@
 
 pub mod demo;
 pub mod inspect;
+pub mod prep;
 
 use clap::{Args, Parser, Subcommand};
 
@@ -66,6 +67,11 @@ pub enum Command {
     /// Run the whole study on the built-in synthetic cohort (no input files
     /// needed) and write the report to reports/demo/.
     Demo(demo::DemoArgs),
+    /// The airway mask of one scan on its own grid (1 = airway): labels are
+    /// united, CT is thresholded and the air outside the face removed.
+    Mask(prep::MaskArgs),
+    /// AMS, choana and the mid-sagittal plane of one scan (LPS mm).
+    Landmarks(prep::LandmarksArgs),
 }
 
 /// Runs a parsed command line.
@@ -73,5 +79,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Inspect(a) => inspect::run(&cli.global, a),
         Command::Demo(a) => demo::run(&cli.global, a),
+        Command::Mask(a) => prep::run_mask(&cli.global, a),
+        Command::Landmarks(a) => prep::run_landmarks(&cli.global, a),
     }
 }
