@@ -19,4 +19,5 @@ pub mod prep;
 pub mod progress;
 pub mod report;
 pub mod runlog;
+pub mod slice;
 pub mod volume;

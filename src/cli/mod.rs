@@ -72,6 +72,8 @@ pub enum Command {
     Mask(prep::MaskArgs),
     /// AMS, choana and the mid-sagittal plane of one scan (LPS mm).
     Landmarks(prep::LandmarksArgs),
+    /// Coronal cross-sections of one scan in the normalised frame (a 3-D NRRD stack).
+    Slice(prep::SliceArgs),
 }
 
 /// Runs a parsed command line.
@@ -81,5 +83,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Demo(a) => demo::run(&cli.global, a),
         Command::Mask(a) => prep::run_mask(&cli.global, a),
         Command::Landmarks(a) => prep::run_landmarks(&cli.global, a),
+        Command::Slice(a) => prep::run_slice(&cli.global, a),
     }
 }

@@ -156,3 +156,93 @@ pub fn run_landmarks(global: &GlobalArgs, args: LandmarksArgs) -> anyhow::Result
     }
     Ok(())
 }
+
+/// Arguments of `slice`.
+#[derive(Debug, Args)]
+pub struct SliceArgs {
+    /// Input.
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Output stack (3-D NRRD, normalised frame: axis 0 = x, 1 = slice y, 2 = z).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Distance between slices, mm of the normalised frame.
+    #[arg(long, default_value_t = 1.0)]
+    pub spacing: f64,
+    /// Pixel size, mm of the normalised frame.
+    #[arg(long, default_value_t = 0.25)]
+    pub pixel: f64,
+    /// Also write a contact sheet of every 5th slice (PNG + SVG beside STACK).
+    #[arg(long)]
+    pub contact_sheet: bool,
+}
+
+/// Runs `slice`.
+pub fn run_slice(global: &GlobalArgs, args: SliceArgs) -> anyhow::Result<()> {
+    if args.input.kind == InputKind::Ct {
+        anyhow::bail!(
+            "{}: slicing a CT needs its landmarks, which are found from label maps only so far",
+            args.input.input.display()
+        );
+    }
+    let m = args.input.mask(global)?;
+    let lm =
+        landmarks::from_label_mask(&m).with_context(|| args.input.input.display().to_string())?;
+    let a = crate::align::Alignment::from_landmarks(
+        &lm,
+        crate::align::transform::NORMALISED_AMS_CHOANA_MM,
+    )?;
+    let params = crate::slice::SliceParams {
+        spacing_mm: args.spacing,
+        pixel_mm: args.pixel,
+        ..Default::default()
+    };
+    let stack = crate::slice::slice(&m, &a, &params)?;
+    let mut kv = std::collections::BTreeMap::new();
+    kv.insert(
+        "rhinomorph_frame".to_string(),
+        "normalised (AMS origin, +y AMS to choana, 60 mm)".to_string(),
+    );
+    kv.insert(
+        "rhinomorph_scale_factor".to_string(),
+        format!("{}", a.scale_factor),
+    );
+    kv.insert(
+        "rhinomorph_ams_choana_mm".to_string(),
+        format!("{}", a.ams_choana_mm),
+    );
+    io::nrrd::write(
+        &args.out,
+        &crate::volume::Raster::Volume(AnyVolume::U8(stack.to_volume())),
+        &io::nrrd::WriteOptions {
+            key_values: kv,
+            ..Default::default()
+        },
+    )?;
+    tracing::info!(
+        "wrote {} ({} slices, y {:.0}…{:.0} mm)",
+        args.out.display(),
+        stack.len(),
+        stack.y_mm(0),
+        stack.y_mm(stack.len().saturating_sub(1))
+    );
+    if args.contact_sheet {
+        let stem = args.out.with_extension("");
+        let stem = stem.with_file_name(format!(
+            "{}_sheet",
+            stem.file_name()
+                .unwrap_or_default()
+                .to_string_lossy()
+                .trim_end_matches(".nrrd")
+        ));
+        let sheet = crate::report::stack_sheet::StackSheet {
+            stack: &stack,
+            step: 5,
+            title: format!("{}: coronal cross-sections", args.input.input.display()),
+            columns: 8,
+        };
+        let [svg, png] = crate::report::plot::save_svg_png(&stem, &sheet)?;
+        tracing::info!("wrote {} and {}", svg.display(), png.display());
+    }
+    Ok(())
+}

@@ -1,4 +1,5 @@
 //! Report outputs: tables (CSV + Parquet through polars), later figures and the HTML index.
 
 pub mod plot;
+pub mod stack_sheet;
 pub mod table;

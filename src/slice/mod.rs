@@ -1,0 +1,279 @@
+//! Stage `slice`: coronal cross-sections of the normalised frame (paper,
+//! *Anatomical description*): planes of constant y at a fixed spacing over the
+//! airway's extent, on one fixed pixel grid for every subject.
+//!
+//! Each pixel is sampled by trilinear interpolation of the per-class
+//! indicator functions of the scan-grid mask; a pixel is airway when the
+//! interpolated airway fraction is ≥ 0.5 and takes the class with the largest
+//! interpolated weight, so thin passages do not vanish between voxels and
+//! side identity is kept.
+//!
+//! Array contract of a [`SliceStack`]: `classes[[ix, iy, iz]]` with `ix` along
+//! +x (patient left), `iy` the slice index along +y, `iz` along +z (superior);
+//! pixel centres at `x = x0 + ix·pixel_mm`, `y = y0 + iy·spacing_mm`,
+//! `z = z0 + iz·pixel_mm`, all in mm of the normalised frame.
+
+use crate::align::Alignment;
+use crate::frame::{Normalised, Point};
+use crate::prep::AirwayMask;
+use ndarray::{Array2, Array3, Axis};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// Errors of the `slice` stage.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum SliceError {
+    /// A parameter is out of range.
+    #[error("parameter `{field}`: {message}")]
+    Param {
+        /// Parameter name.
+        field: &'static str,
+        /// What is wrong.
+        message: String,
+    },
+    /// The mask is empty.
+    #[error("the airway mask is empty")]
+    Empty,
+}
+
+/// Parameters of the slicing (the paper does not give them; these are ours).
+/// The default grid covers the airway of all 27 NasalSeg cases in the
+/// normalised frame (x −21.6…21.7, z −61.6…44.3 mm measured) with a margin.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SliceParams {
+    /// Distance between coronal planes, mm of the normalised frame.
+    pub spacing_mm: f64,
+    /// Pixel size, mm of the normalised frame.
+    pub pixel_mm: f64,
+    /// Lateral extent [min, max] of the pixel grid (x, mm).
+    pub x_range_mm: [f64; 2],
+    /// Vertical extent [min, max] of the pixel grid (z, mm).
+    pub z_range_mm: [f64; 2],
+}
+
+impl Default for SliceParams {
+    fn default() -> Self {
+        Self {
+            spacing_mm: 1.0,
+            pixel_mm: 0.25,
+            x_range_mm: [-25.0, 25.0],
+            z_range_mm: [-64.0, 48.0],
+        }
+    }
+}
+
+impl SliceParams {
+    /// Checks ranges.
+    pub fn validate(&self) -> Result<(), SliceError> {
+        let bad = |field, message: String| Err(SliceError::Param { field, message });
+        if !(self.spacing_mm.is_finite() && self.spacing_mm > 0.0) {
+            return bad("spacing_mm", format!("{} must be > 0", self.spacing_mm));
+        }
+        if !(self.pixel_mm.is_finite() && self.pixel_mm > 0.0) {
+            return bad("pixel_mm", format!("{} must be > 0", self.pixel_mm));
+        }
+        for (f, r) in [
+            ("x_range_mm", self.x_range_mm),
+            ("z_range_mm", self.z_range_mm),
+        ] {
+            if !(r[0].is_finite() && r[1].is_finite() && r[1] > r[0]) {
+                return bad(f, format!("{r:?} must be [min, max] with max > min"));
+            }
+            if (r[1] - r[0]) / self.pixel_mm > 8192.0 {
+                return bad(
+                    f,
+                    format!(
+                        "{r:?} at {} mm pixels is more than 8192 pixels",
+                        self.pixel_mm
+                    ),
+                );
+            }
+        }
+        Ok(())
+    }
+    fn nx(&self) -> usize {
+        ((self.x_range_mm[1] - self.x_range_mm[0]) / self.pixel_mm).round() as usize + 1
+    }
+    fn nz(&self) -> usize {
+        ((self.z_range_mm[1] - self.z_range_mm[0]) / self.pixel_mm).round() as usize + 1
+    }
+}
+
+/// A stack of coronal cross-sections in the normalised frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SliceStack {
+    /// Airway class per pixel (values of [`crate::prep::AirwayClass`]).
+    pub classes: Array3<u8>,
+    /// Position of the first pixel centre (x0, y0, z0), mm.
+    pub origin_mm: [f64; 3],
+    /// Pixel size, mm.
+    pub pixel_mm: f64,
+    /// Slice spacing, mm.
+    pub spacing_mm: f64,
+    /// Pixels of airway that fell outside the x/z grid (should be 0).
+    pub clipped_voxels: usize,
+}
+
+impl SliceStack {
+    /// Number of slices.
+    pub fn len(&self) -> usize {
+        self.classes.shape()[1]
+    }
+    /// True when there are no slices.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// y (mm, normalised) of slice `i`.
+    pub fn y_mm(&self, i: usize) -> f64 {
+        self.origin_mm[1] + i as f64 * self.spacing_mm
+    }
+    /// Slice `i` as a 2-D array `[[ix, iz]]`.
+    pub fn slice(&self, i: usize) -> Array2<u8> {
+        self.classes.index_axis(Axis(1), i).to_owned()
+    }
+    /// Airway area of slice `i` in mm² of the normalised frame.
+    pub fn area_mm2(&self, i: usize) -> f64 {
+        self.classes
+            .index_axis(Axis(1), i)
+            .iter()
+            .filter(|c| **c != 0)
+            .count() as f64
+            * self.pixel_mm
+            * self.pixel_mm
+    }
+    /// The stack as a volume with its geometry (normalised frame, mm): written
+    /// as NRRD with the frame named in a key/value.
+    pub fn to_volume(&self) -> crate::volume::Volume<u8> {
+        let g = crate::volume::Geometry::new(
+            nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(
+                self.pixel_mm,
+                self.spacing_mm,
+                self.pixel_mm,
+            )),
+            nalgebra::Vector3::from(self.origin_mm),
+        )
+        .expect("positive spacings");
+        crate::volume::Volume {
+            data: self.classes.clone(),
+            geometry: g,
+        }
+    }
+}
+
+/// Slices `mask` (on its scan grid) in the normalised frame of `alignment`.
+pub fn slice(
+    mask: &AirwayMask,
+    alignment: &Alignment,
+    params: &SliceParams,
+) -> Result<SliceStack, SliceError> {
+    params.validate()?;
+    let g = mask.classes.geometry;
+    let data = &mask.classes.data;
+    // Extent along y of the airway (voxel centres, normalised).
+    let (mut ymin, mut ymax) = (f64::INFINITY, f64::NEG_INFINITY);
+    let (mut clipped, nx, nz) = (0usize, params.nx(), params.nz());
+    for (idx, &c) in data.indexed_iter() {
+        if c == 0 {
+            continue;
+        }
+        let p = alignment.to_normalised(&g.index_to_world(nalgebra::Vector3::new(
+            idx.0 as f64,
+            idx.1 as f64,
+            idx.2 as f64,
+        )));
+        ymin = ymin.min(p.mm.y);
+        ymax = ymax.max(p.mm.y);
+        let [xr, zr] = [params.x_range_mm, params.z_range_mm];
+        if p.mm.x < xr[0] || p.mm.x > xr[1] || p.mm.z < zr[0] || p.mm.z > zr[1] {
+            clipped += 1;
+        }
+    }
+    if !ymin.is_finite() {
+        return Err(SliceError::Empty);
+    }
+    if clipped > 0 {
+        tracing::warn!(
+            "{clipped} airway voxels lie outside the slice grid x {:?}, z {:?} mm",
+            params.x_range_mm,
+            params.z_range_mm
+        );
+    }
+    // Slices on the lattice y = k·spacing covering the extent.
+    let k0 = (ymin / params.spacing_mm).floor() as i64;
+    let k1 = (ymax / params.spacing_mm).ceil() as i64;
+    let ny = (k1 - k0 + 1) as usize;
+    let y0 = k0 as f64 * params.spacing_mm;
+    let inv = g.directions.try_inverse().expect("geometry is invertible");
+    let dims = data.dim();
+    let slices: Vec<Array2<u8>> = (0..ny)
+        .into_par_iter()
+        .map(|iy| {
+            let y = y0 + iy as f64 * params.spacing_mm;
+            let mut img = Array2::<u8>::zeros((nx, nz));
+            for ix in 0..nx {
+                for iz in 0..nz {
+                    let p = Point::<Normalised>::new(
+                        params.x_range_mm[0] + ix as f64 * params.pixel_mm,
+                        y,
+                        params.z_range_mm[0] + iz as f64 * params.pixel_mm,
+                    );
+                    let w = alignment.normalised_to_lps(&p);
+                    let f = inv * (w.mm - g.origin);
+                    img[[ix, iz]] = sample_class(data, dims, [f.x, f.y, f.z]);
+                }
+            }
+            img
+        })
+        .collect();
+    let mut classes = Array3::<u8>::zeros((nx, ny, nz));
+    for (iy, s) in slices.into_iter().enumerate() {
+        classes.index_axis_mut(Axis(1), iy).assign(&s);
+    }
+    Ok(SliceStack {
+        classes,
+        origin_mm: [params.x_range_mm[0], y0, params.z_range_mm[0]],
+        pixel_mm: params.pixel_mm,
+        spacing_mm: params.spacing_mm,
+        clipped_voxels: clipped,
+    })
+}
+
+/// Trilinear interpolation of the class indicators at continuous index `f`.
+fn sample_class(data: &Array3<u8>, dims: (usize, usize, usize), f: [f64; 3]) -> u8 {
+    let base = f.map(|v| v.floor());
+    let n = [dims.0 as f64, dims.1 as f64, dims.2 as f64];
+    if (0..3).any(|a| base[a] < -1.0 || base[a] >= n[a]) {
+        return 0;
+    }
+    let t = [f[0] - base[0], f[1] - base[1], f[2] - base[2]];
+    let mut w = [0.0f64; 8]; // weight per class value 0..=7
+    for c in 0..8 {
+        let o = [c & 1, (c >> 1) & 1, (c >> 2) & 1];
+        let idx = [
+            base[0] + o[0] as f64,
+            base[1] + o[1] as f64,
+            base[2] + o[2] as f64,
+        ];
+        if (0..3).any(|a| idx[a] < 0.0 || idx[a] >= n[a]) {
+            continue;
+        }
+        let weight = (0..3)
+            .map(|a| if o[a] == 1 { t[a] } else { 1.0 - t[a] })
+            .product::<f64>();
+        let v = data[[idx[0] as usize, idx[1] as usize, idx[2] as usize]] as usize;
+        w[v.min(7)] += weight;
+    }
+    let airway: f64 = w[1..].iter().sum();
+    if airway < 0.5 {
+        return 0;
+    }
+    let mut best = 1;
+    for c in 2..8 {
+        if w[c] > w[best] {
+            best = c;
+        }
+    }
+    best as u8
+}
