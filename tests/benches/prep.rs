@@ -1,0 +1,71 @@
+//! Kernels of the `prep`, `align` and `slice` stages on one real CT case
+//! (P001 of ../shared/data/nasalseg; skipped with a message when absent).
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use rhinomorph::align::{Alignment, landmarks};
+use rhinomorph::io::{self, ReadLimits};
+use rhinomorph::prep::edt::squared_edt;
+use rhinomorph::prep::mask::{self, MaskParams};
+use rhinomorph::prep::morph::{self, BorderMode};
+use rhinomorph::slice::{self, SliceParams};
+use rhinomorph::volume::Volume;
+use std::path::PathBuf;
+
+fn shared(rel: &str) -> Option<PathBuf> {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared")
+        .join(rel);
+    if p.exists() {
+        Some(p)
+    } else {
+        eprintln!("SKIPPED: {} is absent", p.display());
+        None
+    }
+}
+
+fn benches(c: &mut Criterion) {
+    let (Some(ct_path), Some(lab_path)) = (
+        shared("data/nasalseg/ct/P001_img.nrrd"),
+        shared("data/nasalseg/labels/P001_seg.nrrd"),
+    ) else {
+        return;
+    };
+    let ct = io::read_volume(&ct_path, &ReadLimits::default())
+        .unwrap()
+        .to_f64();
+    let ct = Volume {
+        data: ct.data.mapv(|v| v as f32),
+        geometry: ct.geometry,
+    };
+    let s = ct.geometry.spacing();
+    let sp = [s[0].0, s[1].0, s[2].0];
+    let air = ct.data.mapv(|hu| hu < -400.0);
+    let mut g = c.benchmark_group("prep_P001_ct_153x205x52");
+    g.sample_size(10);
+    g.bench_function("exact_edt_anisotropic", |b| {
+        b.iter(|| squared_edt(&air, sp))
+    });
+    g.bench_function("opening_10mm_ball", |b| {
+        b.iter(|| morph::open(&air, sp, 10.0, BorderMode::Foreground))
+    });
+    g.bench_function("ct_airway_mask", |b| {
+        b.iter(|| mask::from_ct(&ct, &MaskParams::default()).unwrap())
+    });
+    let labels = io::read_volume(&lab_path, &ReadLimits::default())
+        .unwrap()
+        .to_labels()
+        .unwrap();
+    let m = mask::from_labels(&labels, &MaskParams::default()).unwrap();
+    let lm = landmarks::from_label_mask(&m).unwrap();
+    let a = Alignment::from_landmarks(&lm, 60.0).unwrap();
+    g.bench_function("landmarks_from_labels", |b| {
+        b.iter(|| landmarks::from_label_mask(&m).unwrap())
+    });
+    g.bench_function("slice_stack_1mm_0.25mm", |b| {
+        b.iter(|| slice::slice(&m, &a, &SliceParams::default()).unwrap())
+    });
+    g.finish();
+}
+
+criterion_group!(prep, benches);
+criterion_main!(prep);
