@@ -3,6 +3,7 @@
 
 pub mod demo;
 pub mod inspect;
+pub mod shape;
 
 use clap::{Args, Parser, Subcommand};
 
@@ -66,6 +67,9 @@ pub enum Command {
     /// Run the whole study on the built-in synthetic cohort (no input files
     /// needed) and write the report to reports/demo/.
     Demo(demo::DemoArgs),
+    /// Procrustes shape statistics of landmark data: GPA with sliding
+    /// semilandmarks, PCA, Procrustes ANOVA table (geomorph-compatible).
+    Shape(shape::ShapeArgs),
 }
 
 /// Runs a parsed command line.
@@ -73,5 +77,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Inspect(a) => inspect::run(&cli.global, a),
         Command::Demo(a) => demo::run(&cli.global, a),
+        Command::Shape(a) => shape::run(&cli.global, a),
     }
 }
