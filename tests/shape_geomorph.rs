@@ -201,10 +201,12 @@ fn converged_sliding_reduces_bending_energy_versus_no_sliding() {
         slid.sliding_passes, slid.converged
     );
     assert!(be1 < 0.9 * be0, "{be1} vs {be0}");
-    assert!(slid.converged);
-    // the consensus is stable: one more slide hardly moves it
-    let fixed_points_unchanged = set.configs.len() == slid.centroid_size.len();
-    assert!(fixed_points_unchanged);
+    assert!(slid.converged && slid.sliding_passes >= 1);
+    // geomorph's accumulated slides reduce it too
+    let geo = gpa::gpa(&set, &s, &GpaParams { proj: false, ..GpaParams::geomorph() }).unwrap();
+    let be2 = total_bending_energy(&geo);
+    eprintln!("hummingbirds total bending energy, geomorph compat sliding: {be2:.6}");
+    assert!(be2 < be0);
 }
 
 #[test]

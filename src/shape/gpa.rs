@@ -13,9 +13,16 @@
 //! Two settings ([`Compat`]):
 //! - **`Converged`** (default): fixed landmarks iterate until `|ΔQ| < 1e-10`
 //!   (no practical pass cap). With semilandmarks, each pass slides every
-//!   configuration against the consensus, **re-centres and re-scales it to unit
-//!   centroid size** (Gunz et al. 2005), and re-runs the converged GPA; passes
-//!   repeat until the consensus moves less than `slide_tol`.
+//!   original configuration (from its digitised positions, along its own
+//!   tangents) against the current consensus, **re-centres and re-scales it to
+//!   unit centroid size** (Gunz et al. 2005), and re-runs the converged GPA.
+//!   Passes continue while the sliding objective — the total bending energy
+//!   (or Procrustes SS) of the specimens against the consensus — falls by more
+//!   than `slide_tol` (1e-6, relative); a pass that does not lower it is
+//!   discarded. A stopping rule on the consensus coordinates would not work:
+//!   the consensus semilandmarks can shift together along their curves at
+//!   almost no cost, so repeated sliding drifts (geomorph's accumulated slides
+//!   never meet its own criterion either, see `sliding_hummingbirds_BE.json`).
 //! - **`Geomorph`**: `gpagen`'s defaults exactly — `tol = 1e-4`; fixed-landmark
 //!   GPA capped at `min(max.iter, 4) + 1 = 5` passes; with semilandmarks,
 //!   geomorph's `BE.slide` / `procD.slide`: the first reference is the
@@ -65,8 +72,11 @@ pub struct GpaParams {
     pub tol: f64,
     /// Pass cap (geomorph `max.iter`: 10; converged: 1000).
     pub max_iter: usize,
-    /// Converged sliding stops when no consensus coordinate moves more than this.
+    /// Converged sliding stops when a pass lowers the sliding objective by
+    /// less than this fraction (or not at all).
     pub slide_tol: f64,
+    /// Cap on converged sliding passes (geomorph compat uses `max_iter`).
+    pub max_slide_passes: usize,
     /// Sliding criterion.
     pub slide: SlideCriterion,
     /// Rotate to the principal axes of the consensus (geomorph `PrinAxes`).
@@ -81,7 +91,8 @@ impl Default for GpaParams {
             compat: Compat::Converged,
             tol: 1e-10,
             max_iter: 1000,
-            slide_tol: 1e-9,
+            slide_tol: 1e-6,
+            max_slide_passes: 100,
             slide: SlideCriterion::BendingEnergy,
             prin_axes: true,
             proj: true,
@@ -111,8 +122,8 @@ impl GpaParams {
                 self.slide_tol
             )));
         }
-        if self.max_iter == 0 {
-            return Err(ShapeError::Params("max_iter must be ≥ 1".into()));
+        if self.max_iter == 0 || self.max_slide_passes == 0 {
+            return Err(ShapeError::Params("max_iter and max_slide_passes must be ≥ 1".into()));
         }
         Ok(())
     }
@@ -402,8 +413,24 @@ fn geomorph_slide(
     Ok((slid0, reference, iter + 1, q, converged, iter - 1))
 }
 
-/// Converged sliding: slide, re-centre and re-scale, converged GPA; repeat
-/// until the consensus is stable.
+/// The sliding objective of aligned unit-size configurations against their
+/// consensus: total bending energy (BE criterion) or Procrustes SS.
+fn slide_objective(ya: &[Config], m: &Config, criterion: SlideCriterion) -> ShapeResult<f64> {
+    Ok(match criterion {
+        SlideCriterion::BendingEnergy => {
+            let l = sliding::bending_energy_matrix(m)?;
+            ya.iter().map(|y| sliding::bending_energy(y, m, &l)).sum()
+        }
+        SlideCriterion::ProcrustesDistance => ya.iter().map(|y| (y - m).norm_squared()).sum(),
+    })
+}
+
+/// Converged sliding: every pass slides each **original** configuration
+/// (rotated onto the current consensus) along its own tangents against the
+/// consensus, re-centres and re-scales it, and re-runs the converged GPA.
+/// Passes continue while the sliding objective (total bending energy or
+/// Procrustes SS against the consensus) decreases by more than `slide_tol`
+/// (relative); a pass that does not decrease it is discarded.
 fn converged_slide(
     unit: &[Config],
     sliders: &Sliders,
@@ -412,22 +439,31 @@ fn converged_slide(
 ) -> ShapeResult<SlideOutcome> {
     let (mut ya, mut m, mut iterations, mut q, _) =
         iterate_fixed(unit, &unit[0], params.tol, max_iter);
+    let mut objective = slide_objective(&ya, &m, params.slide)?;
     let mut passes = 0;
     let mut converged = false;
-    while passes < max_iter {
-        passes += 1;
-        let slid = slide_all(&ya, sliders, &m, params.slide)?;
+    while passes < params.max_slide_passes {
+        let start = rotate_all(&m, unit);
+        let slid = slide_all(&start, sliders, &m, params.slide)?;
         let mut renorm = Vec::with_capacity(slid.len());
         for (i, s) in slid.iter().enumerate() {
             renorm.push(centre_scale(s, &format!("specimen {}", i + 1))?.0);
         }
         let (ya2, m2, it, q2, _) = iterate_fixed(&renorm, &m, params.tol, max_iter);
-        let change = (&m2 - &m).amax();
+        let obj2 = slide_objective(&ya2, &m2, params.slide)?;
+        tracing::debug!("converged sliding pass {}: objective {obj2:.6e}", passes + 1);
+        if obj2 >= objective {
+            converged = true;
+            break;
+        }
+        passes += 1;
+        let gain = (objective - obj2) / objective;
         ya = ya2;
         m = m2;
         iterations += it;
         q = q2;
-        if change < params.slide_tol {
+        objective = obj2;
+        if gain < params.slide_tol {
             converged = true;
             break;
         }
