@@ -40,7 +40,10 @@ fn fail(o: &std::process::Output) -> String {
 
 #[test]
 fn plethodon_with_groups_and_formula_writes_the_contract() {
-    let (Some(l), Some(g)) = (geo("plethodon_landmarks.csv"), geo("plethodon_specimens.csv")) else {
+    let (Some(l), Some(g)) = (
+        geo("plethodon_landmarks.csv"),
+        geo("plethodon_specimens.csv"),
+    ) else {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
@@ -69,15 +72,29 @@ fn plethodon_with_groups_and_formula_writes_the_contract() {
     assert_eq!(head("pc_scores.csv"), "subject,pc,score");
     assert_eq!(head("anova.csv"), "term,df,ss,ms,rsq,f,z,p");
     let anova = std::fs::read_to_string(t.join("anova.csv")).unwrap();
-    let terms: Vec<&str> = anova.lines().skip(1).map(|l| l.split(',').next().unwrap()).collect();
-    assert_eq!(terms, vec!["species", "site", "species:site", "Residuals", "Total"]);
+    let terms: Vec<&str> = anova
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    assert_eq!(
+        terms,
+        vec!["species", "site", "species:site", "Residuals", "Total"]
+    );
     let coords = std::fs::read_to_string(t.join("procrustes_coords.csv")).unwrap();
     assert_eq!(coords.lines().count(), 1 + 40 * 12);
-    assert!(coords.lines().nth(1).unwrap().ends_with(','), "z is empty in 2-D");
+    assert!(
+        coords.lines().nth(1).unwrap().ends_with(','),
+        "z is empty in 2-D"
+    );
     for f in ["pca_scatter", "scree", "mean_shape_pc1", "tps_grid"] {
         for ext in ["svg", "png"] {
             let p = dir.path().join("figures").join(format!("{f}.{ext}"));
-            assert!(std::fs::metadata(&p).unwrap().len() > 1000, "{}", p.display());
+            assert!(
+                std::fs::metadata(&p).unwrap().len() > 1000,
+                "{}",
+                p.display()
+            );
         }
     }
     let tps = std::fs::read_to_string(dir.path().join("aligned.tps")).unwrap();
@@ -90,17 +107,42 @@ fn plethodon_with_groups_and_formula_writes_the_contract() {
 fn every_geomorph_dataset_runs_2d_and_3d() {
     let cases: [(&str, Option<&str>, Option<&str>, bool); 12] = [
         ("plethodon_landmarks.csv", None, None, false),
-        ("hummingbirds_landmarks.csv", Some("hummingbirds_curves.csv"), None, false),
-        ("scallops_landmarks.csv", Some("scallops_curves.csv"), None, false),
-        ("scallops_landmarks.csv", Some("scallops_curves.csv"), Some("scallops_surfaces.csv"), false),
+        (
+            "hummingbirds_landmarks.csv",
+            Some("hummingbirds_curves.csv"),
+            None,
+            false,
+        ),
+        (
+            "scallops_landmarks.csv",
+            Some("scallops_curves.csv"),
+            None,
+            false,
+        ),
+        (
+            "scallops_landmarks.csv",
+            Some("scallops_curves.csv"),
+            Some("scallops_surfaces.csv"),
+            false,
+        ),
         ("pupfish_landmarks.csv", None, None, true),
         ("plethspecies_landmarks.csv", None, None, false),
         ("plethShapeFood_landmarks.csv", None, None, false),
         ("mosquito_landmarks.csv", None, None, false),
         ("lizards_landmarks.csv", None, None, false),
         ("ratland_landmarks.csv", None, None, false),
-        ("larvalMorph_head_landmarks.csv", Some("larvalMorph_head_curves.csv"), None, false),
-        ("larvalMorph_tail_landmarks.csv", Some("larvalMorph_tail_curves.csv"), None, false),
+        (
+            "larvalMorph_head_landmarks.csv",
+            Some("larvalMorph_head_curves.csv"),
+            None,
+            false,
+        ),
+        (
+            "larvalMorph_tail_landmarks.csv",
+            Some("larvalMorph_tail_curves.csv"),
+            None,
+            false,
+        ),
     ];
     for (lm, curves, surf, aligned) in cases {
         let Some(l) = geo(lm) else { return };
@@ -188,7 +230,10 @@ fn one_and_two_threads_give_identical_tables() {
         surfaces: vec![],
     };
     let tables = |threads: usize| -> Vec<(String, Vec<u8>)> {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
         let a = pool
             .install(|| analyse(&set, &s, None, None, &AnalysisParams::default()))
             .unwrap();
@@ -241,24 +286,40 @@ fn bad_input_gives_clear_errors_not_panics() {
     short.truncate(last + 1);
     let f = write(d, "short.csv", &short);
     let e = fail(&run_shape(&["--landmarks", &f], &out));
-    assert!(e.contains("short.csv") && e.contains("specimen `4` has 4 landmarks"), "{e}");
+    assert!(
+        e.contains("short.csv") && e.contains("specimen `4` has 4 landmarks"),
+        "{e}"
+    );
 
     // NaN coordinate
     let nan = synthetic_landmarks().replacen("2,s2,3,", "2,s2,3,NaN,", 1);
     let nan = nan.replacen("NaN,2.1", "NaN", 1);
     let f = write(d, "nan.csv", &nan);
     let e = fail(&run_shape(&["--landmarks", &f], &out));
-    assert!(e.contains("nan.csv") && e.contains("not a finite number"), "{e}");
+    assert!(
+        e.contains("nan.csv") && e.contains("not a finite number"),
+        "{e}"
+    );
 
     // sliders naming a missing landmark
     let c = write(d, "curves.csv", "before,slide,after\n1,2,3\n4,5,9\n");
     let e = fail(&run_shape(&["--landmarks", &good, "--curves", &c], &out));
-    assert!(e.contains("curves.csv") && e.contains("row 2") && e.contains("landmark 9"), "{e}");
+    assert!(
+        e.contains("curves.csv") && e.contains("row 2") && e.contains("landmark 9"),
+        "{e}"
+    );
 
     // formula term that is not a column
     let g = write(d, "groups.csv", "specimen,sex\n1,F\n2,F\n3,M\n4,M\n");
     let e = fail(&run_shape(
-        &["--landmarks", &good, "--groups", &g, "--formula", "shape ~ sex * habitat"],
+        &[
+            "--landmarks",
+            &good,
+            "--groups",
+            &g,
+            "--formula",
+            "shape ~ sex * habitat",
+        ],
         &out,
     ));
     assert!(e.contains("`habitat`") && e.contains("columns: sex"), "{e}");
@@ -266,16 +327,36 @@ fn bad_input_gives_clear_errors_not_panics() {
     // a group with one specimen
     let g1 = write(d, "groups1.csv", "specimen,sex\n1,F\n2,F\n3,F\n4,M\n");
     let e = fail(&run_shape(
-        &["--landmarks", &good, "--groups", &g1, "--formula", "shape ~ sex"],
+        &[
+            "--landmarks",
+            &good,
+            "--groups",
+            &g1,
+            "--formula",
+            "shape ~ sex",
+        ],
         &out,
     ));
-    assert!(e.contains("group `M`") && e.contains("only one specimen (s4)"), "{e}");
+    assert!(
+        e.contains("group `M`") && e.contains("only one specimen (s4)"),
+        "{e}"
+    );
 
     // formula without groups, unparsable formula
-    let e = fail(&run_shape(&["--landmarks", &good, "--formula", "shape ~ sex"], &out));
+    let e = fail(&run_shape(
+        &["--landmarks", &good, "--formula", "shape ~ sex"],
+        &out,
+    ));
     assert!(e.contains("--groups"), "{e}");
     let e = fail(&run_shape(
-        &["--landmarks", &good, "--groups", &g, "--formula", "shape sex"],
+        &[
+            "--landmarks",
+            &good,
+            "--groups",
+            &g,
+            "--formula",
+            "shape sex",
+        ],
         &out,
     ));
     assert!(e.contains("formula"), "{e}");

@@ -36,18 +36,31 @@ fn mat(v: &Value) -> Config {
         .as_array()
         .unwrap()
         .iter()
-        .map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect())
+        .map(|r| {
+            r.as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+                .collect()
+        })
         .collect();
     Config::from_fn(rows.len(), rows[0].len(), |i, j| rows[i][j])
 }
 
 fn vec_f(v: &Value) -> Vec<f64> {
-    v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
 }
 
 fn max_diff(a: &[f64], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len());
-    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
 }
 
 fn max_diff_m(a: &Config, b: &Config) -> f64 {
@@ -77,21 +90,33 @@ fn compare_gpa(r: &GpaResult, e: &Value, relative_cs: bool) -> [f64; 4] {
         .map(|(c, x)| max_diff_m(c, &mat(x)))
         .fold(0.0, f64::max);
     let d: Vec<f64> = r.coords.iter().map(|c| (c - &r.consensus).norm()).collect();
-    let dist = max_diff(&d, &vec_f(&e["procrustes_distance_to_consensus"]["tangent_euclidean"]));
+    let dist = max_diff(
+        &d,
+        &vec_f(&e["procrustes_distance_to_consensus"]["tangent_euclidean"]),
+    );
     [consensus, cs, aligned, dist]
 }
 
 #[test]
 fn plethodon_geomorph_compat_reproduces_gpagen_defaults() {
-    let (Some(set), Some(e)) = (landmarks("plethodon_landmarks.csv"), json("gpa_plethodon.json")) else {
+    let (Some(set), Some(e)) = (
+        landmarks("plethodon_landmarks.csv"),
+        json("gpa_plethodon.json"),
+    ) else {
         return;
     };
     let r = gpa::gpa(&set, &Sliders::default(), &GpaParams::geomorph()).unwrap();
     let e = &e["geomorph_default"];
     let d = compare_gpa(&r, e, false);
-    eprintln!("plethodon geomorph_default max abs diff: consensus {:.2e}, Csize {:.2e}, aligned {:.2e}, tangent distance {:.2e}", d[0], d[1], d[2], d[3]);
+    eprintln!(
+        "plethodon geomorph_default max abs diff: consensus {:.2e}, Csize {:.2e}, aligned {:.2e}, tangent distance {:.2e}",
+        d[0], d[1], d[2], d[3]
+    );
     assert!(d.iter().all(|&x| x < 1e-10), "{d:?}");
-    assert_eq!(r.iterations as u64, e["iterations_geomorph_count"].as_u64().unwrap());
+    assert_eq!(
+        r.iterations as u64,
+        e["iterations_geomorph_count"].as_u64().unwrap()
+    );
     assert!((r.q - e["Q_final"].as_f64().unwrap()).abs() < 1e-12);
     let rot = r.prin_axes_rotation.unwrap();
     assert!(max_diff_m(&rot, &mat(&e["prin_axes_rotation"])) < 1e-10);
@@ -99,26 +124,43 @@ fn plethodon_geomorph_compat_reproduces_gpagen_defaults() {
 
 #[test]
 fn plethodon_converged_default_reproduces_tol_1e10() {
-    let (Some(set), Some(e)) = (landmarks("plethodon_landmarks.csv"), json("gpa_plethodon.json")) else {
+    let (Some(set), Some(e)) = (
+        landmarks("plethodon_landmarks.csv"),
+        json("gpa_plethodon.json"),
+    ) else {
         return;
     };
     let r = gpa::gpa(&set, &Sliders::default(), &GpaParams::default()).unwrap();
     let d = compare_gpa(&r, &e["converged"], false);
-    eprintln!("plethodon converged max abs diff: consensus {:.2e}, Csize {:.2e}, aligned {:.2e}, tangent distance {:.2e}", d[0], d[1], d[2], d[3]);
+    eprintln!(
+        "plethodon converged max abs diff: consensus {:.2e}, Csize {:.2e}, aligned {:.2e}, tangent distance {:.2e}",
+        d[0], d[1], d[2], d[3]
+    );
     assert!(d.iter().all(|&x| x < 1e-8), "{d:?}");
     assert!(r.converged);
     // the geomorph default really is different at the 1e-6 level
     let g = gpa::gpa(&set, &Sliders::default(), &GpaParams::geomorph()).unwrap();
-    let gap = r.coords.iter().zip(&g.coords).map(|(a, b)| max_diff_m(a, b)).fold(0.0, f64::max);
+    let gap = r
+        .coords
+        .iter()
+        .zip(&g.coords)
+        .map(|(a, b)| max_diff_m(a, b))
+        .fold(0.0, f64::max);
     assert!(gap > 1e-7 && gap < 1e-5, "{gap}");
 }
 
 #[test]
 fn plethodon_pca_matches_gm_prcomp() {
-    let (Some(set), Some(e)) = (landmarks("plethodon_landmarks.csv"), json("pca_plethodon.json")) else {
+    let (Some(set), Some(e)) = (
+        landmarks("plethodon_landmarks.csv"),
+        json("pca_plethodon.json"),
+    ) else {
         return;
     };
-    for (section, params) in [("converged", GpaParams::default()), ("geomorph_default", GpaParams::geomorph())] {
+    for (section, params) in [
+        ("converged", GpaParams::default()),
+        ("geomorph_default", GpaParams::geomorph()),
+    ] {
         let r = gpa::gpa(&set, &Sliders::default(), &params).unwrap();
         let p = pca(&r.coords, &PcaParams::default()).unwrap();
         let e = &e[section];
@@ -137,7 +179,9 @@ fn plethodon_pca_matches_gm_prcomp() {
             &p.scores.column(0).iter().copied().collect::<Vec<_>>(),
             &vec_f(&e["scores_PC1_all_specimens_same_sign"]),
         );
-        eprintln!("plethodon PCA {section}: max abs diff eigenvalues {ev:.2e}, proportions {pr:.2e}, total variance {tv:.2e}, PC1-5 loadings {ld:.2e}, PC1 scores {sc:.2e}");
+        eprintln!(
+            "plethodon PCA {section}: max abs diff eigenvalues {ev:.2e}, proportions {pr:.2e}, total variance {tv:.2e}, PC1-5 loadings {ld:.2e}, PC1 scores {sc:.2e}"
+        );
         assert!(ev < 1e-10 && pr < 1e-10 && tv < 1e-10, "{ev} {pr} {tv}");
         let tol = if section == "converged" { 1e-6 } else { 1e-8 };
         assert!(ld < tol && sc < tol, "{ld} {sc}");
@@ -156,10 +200,19 @@ fn hummingbirds_bending_energy_sliding_reproduces_geomorph() {
     let r = gpa::gpa(&set, &s, &GpaParams::geomorph()).unwrap();
     let e = &e["result"];
     let d = compare_gpa(&r, e, true);
-    eprintln!("hummingbirds BE geomorph max abs diff: consensus {:.2e}, Csize (relative) {:.2e}, aligned {:.2e}, tangent distance {:.2e}", d[0], d[1], d[2], d[3]);
+    eprintln!(
+        "hummingbirds BE geomorph max abs diff: consensus {:.2e}, Csize (relative) {:.2e}, aligned {:.2e}, tangent distance {:.2e}",
+        d[0], d[1], d[2], d[3]
+    );
     assert!(d.iter().all(|&x| x < 1e-8), "{d:?}");
-    assert_eq!(r.iterations as u64, e["iterations_geomorph_count"].as_u64().unwrap());
-    assert_eq!(r.sliding_passes as u64, e["sliding_passes"].as_u64().unwrap());
+    assert_eq!(
+        r.iterations as u64,
+        e["iterations_geomorph_count"].as_u64().unwrap()
+    );
+    assert_eq!(
+        r.sliding_passes as u64,
+        e["sliding_passes"].as_u64().unwrap()
+    );
     assert!((r.q - e["Q_final"].as_f64().unwrap()).abs() < 1e-8);
     assert!(!r.converged);
 }
@@ -203,7 +256,15 @@ fn converged_sliding_reduces_bending_energy_versus_no_sliding() {
     assert!(be1 < 0.9 * be0, "{be1} vs {be0}");
     assert!(slid.converged && slid.sliding_passes >= 1);
     // geomorph's accumulated slides reduce it too
-    let geo = gpa::gpa(&set, &s, &GpaParams { proj: false, ..GpaParams::geomorph() }).unwrap();
+    let geo = gpa::gpa(
+        &set,
+        &s,
+        &GpaParams {
+            proj: false,
+            ..GpaParams::geomorph()
+        },
+    )
+    .unwrap();
     let be2 = total_bending_energy(&geo);
     eprintln!("hummingbirds total bending energy, geomorph compat sliding: {be2:.6}");
     assert!(be2 < be0);
@@ -217,7 +278,10 @@ fn plethodon_type1_anova_matches_procd_lm() {
     ) else {
         return;
     };
-    let g = data::read_groups(&common::shared("reference-data/geomorph/plethodon_specimens.csv").unwrap()).unwrap();
+    let g = data::read_groups(
+        &common::shared("reference-data/geomorph/plethodon_specimens.csv").unwrap(),
+    )
+    .unwrap();
     let r = gpa::gpa(&set, &Sliders::default(), &GpaParams::geomorph()).unwrap();
     let f = formula::parse("coords ~ species * site").unwrap();
     let t = anova_type1(&two_d_array(&r.coords), &f, &g, &set.specimens, &set.names).unwrap();
@@ -225,7 +289,11 @@ fn plethodon_type1_anova_matches_procd_lm() {
     for (row, exp) in t.iter().zip(e["table"].as_array().unwrap()) {
         assert_eq!(row.term, exp["term"].as_str().unwrap());
         assert_eq!(row.df as u64, exp["Df"].as_u64().unwrap());
-        for (got, key) in [(row.ss, "SS"), (row.ms.unwrap(), "MS"), (row.rsq.unwrap(), "Rsq")] {
+        for (got, key) in [
+            (row.ss, "SS"),
+            (row.ms.unwrap(), "MS"),
+            (row.rsq.unwrap(), "Rsq"),
+        ] {
             worst = worst.max((got - exp[key].as_f64().unwrap()).abs());
         }
         let fe = exp["F"].as_f64().unwrap();
@@ -307,11 +375,18 @@ fn scallops_fixed_landmarks_in_3d_agree_with_a_direct_svd_gpa() {
     let r = gpa::gpa(&set, &Sliders::default(), &params).unwrap();
     let (ys, m) = direct_gpa(&set.configs);
     let dm = max_diff_m(&r.consensus, &m);
-    let dc = r.coords.iter().zip(&ys).map(|(a, b)| max_diff_m(a, b)).fold(0.0, f64::max);
+    let dc = r
+        .coords
+        .iter()
+        .zip(&ys)
+        .map(|(a, b)| max_diff_m(a, b))
+        .fold(0.0, f64::max);
     for (c, raw) in r.centroid_size.iter().zip(&set.configs) {
         assert!((c - gpa::centroid_size(raw)).abs() < 1e-12);
     }
-    eprintln!("scallops landmarks 1-5 (3-D) vs direct SVD GPA: consensus {dm:.2e}, aligned {dc:.2e}");
+    eprintln!(
+        "scallops landmarks 1-5 (3-D) vs direct SVD GPA: consensus {dm:.2e}, aligned {dc:.2e}"
+    );
     assert!(dm < 1e-8 && dc < 1e-8, "{dm} {dc}");
     for c in &r.coords {
         let rot = gpa::rotation_onto(c, &set.configs[0]);

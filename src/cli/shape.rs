@@ -80,10 +80,18 @@ pub fn run(global: &GlobalArgs, args: ShapeArgs) -> anyhow::Result<()> {
         record.add_input(s)?;
     }
     if !sliders.is_empty() {
-        let which = args.curves.as_ref().or(args.surfaces.as_ref()).expect("some sliders");
-        sliders
-            .validate(data.p(), data.k())
-            .with_context(|| format!("{} (landmarks: {})", which.display(), args.landmarks.display()))?;
+        let which = args
+            .curves
+            .as_ref()
+            .or(args.surfaces.as_ref())
+            .expect("some sliders");
+        sliders.validate(data.p(), data.k()).with_context(|| {
+            format!(
+                "{} (landmarks: {})",
+                which.display(),
+                args.landmarks.display()
+            )
+        })?;
     }
     let groups = match &args.groups {
         Some(g) => {
@@ -130,11 +138,17 @@ pub fn run(global: &GlobalArgs, args: ShapeArgs) -> anyhow::Result<()> {
         t.write(&tables)?;
     }
     let tps = args.out.join("aligned.tps");
-    crate::io::atomic::write_bytes(&tps, export::to_tps(&analysis.gpa.coords, &analysis.subjects).as_bytes())?;
+    crate::io::atomic::write_bytes(
+        &tps,
+        export::to_tps(&analysis.gpa.coords, &analysis.subjects).as_bytes(),
+    )?;
     record.time("figures", || -> anyhow::Result<()> {
         save_svg_png(&figures.join("pca_scatter"), &analysis.scatter())?;
         save_svg_png(&figures.join("scree"), &analysis.scree())?;
-        save_svg_png(&figures.join("mean_shape_pc1"), &analysis.mean_shape_vectors())?;
+        save_svg_png(
+            &figures.join("mean_shape_pc1"),
+            &analysis.mean_shape_vectors(),
+        )?;
         save_svg_png(&figures.join("tps_grid"), &analysis.tps_grid())?;
         Ok(())
     })?;
@@ -147,9 +161,17 @@ pub fn run(global: &GlobalArgs, args: ShapeArgs) -> anyhow::Result<()> {
             data.p(),
             data.k(),
             g.iterations,
-            if g.sliding_passes > 0 { format!(" ({} sliding)", g.sliding_passes) } else { String::new() },
+            if g.sliding_passes > 0 {
+                format!(" ({} sliding)", g.sliding_passes)
+            } else {
+                String::new()
+            },
             g.q,
-            if g.converged || args.aligned { "" } else { " (pass cap reached)" },
+            if g.converged || args.aligned {
+                ""
+            } else {
+                " (pass cap reached)"
+            },
             analysis.pca.components(),
             100.0 * analysis.pca.proportions.first().copied().unwrap_or(0.0),
             100.0 * analysis.pca.proportions.get(1).copied().unwrap_or(0.0),

@@ -85,9 +85,19 @@ fn grouping(
     for (c, v) in &factors {
         anova::check_levels(c, v, &data.names)?;
     }
-    let name = factors.iter().map(|f| f.0.as_str()).collect::<Vec<_>>().join(":");
+    let name = factors
+        .iter()
+        .map(|f| f.0.as_str())
+        .collect::<Vec<_>>()
+        .join(":");
     let levels = (0..data.n())
-        .map(|i| factors.iter().map(|f| f.1[i].as_str()).collect::<Vec<_>>().join(":"))
+        .map(|i| {
+            factors
+                .iter()
+                .map(|f| f.1[i].as_str())
+                .collect::<Vec<_>>()
+                .join(":")
+        })
         .collect();
     Ok(Some(Grouping { name, levels }))
 }
@@ -188,8 +198,14 @@ impl Analysis {
         let col = |j: usize, i: usize| if j < m { self.pca.scores[(i, j)] } else { 0.0 };
         let prop = |j: usize| self.pca.proportions.get(j).copied().unwrap_or(0.0);
         PcScatter {
-            points: (0..self.subjects.len()).map(|i| (col(0, i), col(1, i))).collect(),
-            groups: self.grouping.as_ref().map(|g| g.levels.clone()).unwrap_or_default(),
+            points: (0..self.subjects.len())
+                .map(|i| (col(0, i), col(1, i)))
+                .collect(),
+            groups: self
+                .grouping
+                .as_ref()
+                .map(|g| g.levels.clone())
+                .unwrap_or_default(),
             pcs: (1, 2),
             proportions: (prop(0), prop(1)),
             title: match &self.grouping {
@@ -219,8 +235,8 @@ impl Analysis {
     }
 
     /// TPS grid between the means of the first two groups (sorted levels),
-    /// or from the mean shape to PC1 +2 SD without groups. Differences are
-    /// magnified ×3.
+    /// or from the mean shape to PC1 +2 SD without groups (no magnification,
+    /// as geomorph's `plotRefToTarget` default).
     pub fn tps_grid(&self) -> TpsGrid {
         let mut levels: Vec<String> = self
             .grouping
@@ -230,7 +246,11 @@ impl Analysis {
         levels.sort();
         levels.dedup();
         let (reference, target, rl, tl) = if levels.len() >= 2 {
-            let name = &self.grouping.as_ref().expect("levels imply a grouping").name;
+            let name = &self
+                .grouping
+                .as_ref()
+                .expect("levels imply a grouping")
+                .name;
             (
                 self.group_mean(&levels[0]).expect("level has members"),
                 self.group_mean(&levels[1]).expect("level has members"),
@@ -250,7 +270,7 @@ impl Analysis {
             target,
             reference_label: rl,
             target_label: tl,
-            magnification: 3.0,
+            magnification: 1.0,
             lines: 20,
         }
     }

@@ -149,9 +149,17 @@ pub fn anova_type1(
     }
     let df_res = n.saturating_sub(basis.len());
     let rss = (total - explained).max(0.0);
-    let ms_res = if df_res > 0 { rss / df_res as f64 } else { f64::NAN };
+    let ms_res = if df_res > 0 {
+        rss / df_res as f64
+    } else {
+        f64::NAN
+    };
     for r in &mut rows {
-        let ms = if r.df > 0 { r.ss / r.df as f64 } else { f64::NAN };
+        let ms = if r.df > 0 {
+            r.ss / r.df as f64
+        } else {
+            f64::NAN
+        };
         r.ms = Some(ms);
         r.f = Some(ms / ms_res);
     }

@@ -33,7 +33,11 @@ pub struct LandmarkSet {
 impl LandmarkSet {
     /// Validated constructor: equal p and k for every specimen, k ∈ {2, 3},
     /// finite coordinates, at least one specimen.
-    pub fn new(specimens: Vec<String>, names: Vec<String>, configs: Vec<Config>) -> ShapeResult<Self> {
+    pub fn new(
+        specimens: Vec<String>,
+        names: Vec<String>,
+        configs: Vec<Config>,
+    ) -> ShapeResult<Self> {
         if configs.is_empty() {
             return Err(ShapeError::TooFewSpecimens {
                 what: "a landmark set",
@@ -164,7 +168,10 @@ impl Sliders {
             if s.slide == s.before || s.slide == s.after {
                 return Err(ShapeError::Slider {
                     row,
-                    message: format!("landmark {} slides along a tangent through itself", s.slide + 1),
+                    message: format!(
+                        "landmark {} slides along a tangent through itself",
+                        s.slide + 1
+                    ),
                 });
             }
             if let Some(prev) = seen.insert(s.slide, row) {
@@ -175,7 +182,9 @@ impl Sliders {
             }
         }
         if !self.surfaces.is_empty() && k != 3 {
-            return Err(ShapeError::Params("surface semilandmarks need 3-D coordinates".into()));
+            return Err(ShapeError::Params(
+                "surface semilandmarks need 3-D coordinates".into(),
+            ));
         }
         for (i, &l) in self.surfaces.iter().enumerate() {
             if l >= p {
@@ -349,7 +358,10 @@ pub fn parse_landmarks(text: &str, path: &Path) -> FileResult<LandmarkSet> {
         entry.1.push((lm, *line, xyz));
     }
     if order.is_empty() {
-        return Err(FileError::new(path, Problem::Content("no landmark rows".into())));
+        return Err(FileError::new(
+            path,
+            Problem::Content("no landmark rows".into()),
+        ));
     }
     let mut configs = Vec::with_capacity(order.len());
     let mut names = Vec::with_capacity(order.len());
@@ -436,7 +448,11 @@ pub fn parse_groups(text: &str, path: &Path) -> FileResult<Groups> {
             .map(|(_, v)| v.clone())
             .collect();
         if map.insert(key.clone(), vals).is_some() {
-            return Err(content(path, line, format!("specimen `{key}` appears twice")));
+            return Err(content(
+                path,
+                line,
+                format!("specimen `{key}` appears twice"),
+            ));
         }
     }
     Ok(Groups { columns, rows: map })
@@ -489,7 +505,10 @@ mod tests {
     fn unequal_point_counts_nan_and_gaps_are_errors_naming_the_file() {
         let t = "specimen,landmark,x,y\n1,1,0,0\n1,2,1,0\n2,1,0,0\n";
         let e = parse_landmarks(t, p()).unwrap_err().to_string();
-        assert!(e.contains("t.csv") && e.contains("specimen `2` has 1 landmarks"), "{e}");
+        assert!(
+            e.contains("t.csv") && e.contains("specimen `2` has 1 landmarks"),
+            "{e}"
+        );
         let t = "specimen,landmark,x,y\n1,1,0,NA\n";
         let e = parse_landmarks(t, p()).unwrap_err().to_string();
         assert!(e.contains("`y` is `NA`"), "{e}");

@@ -18,7 +18,10 @@ pub fn to_tps(configs: &[Config], names: &[String]) -> String {
             let _ = writeln!(s, "{}", row.join(" "));
         }
         // ID values must stay on one line
-        let id: String = name.chars().map(|ch| if ch == '\n' || ch == '\r' { ' ' } else { ch }).collect();
+        let id: String = name
+            .chars()
+            .map(|ch| if ch == '\n' || ch == '\r' { ' ' } else { ch })
+            .collect();
         let _ = writeln!(s, "ID={id}");
     }
     s
@@ -38,7 +41,10 @@ mod tests {
             } else if let Some(id) = line.strip_prefix("ID=") {
                 out.last_mut().unwrap().0 = id.to_string();
             } else {
-                let v = line.split_whitespace().map(|x| x.parse().unwrap()).collect();
+                let v = line
+                    .split_whitespace()
+                    .map(|x| x.parse().unwrap())
+                    .collect();
                 out.last_mut().unwrap().1.push(v);
             }
         }

@@ -42,7 +42,10 @@ fn equal_aspect(xs: (f64, f64), ys: (f64, f64), w: f64, h: f64) -> ((f64, f64), 
 }
 
 fn bounds<'a>(pts: impl Iterator<Item = &'a (f64, f64)>) -> ((f64, f64), (f64, f64)) {
-    let mut b = ((f64::INFINITY, f64::NEG_INFINITY), (f64::INFINITY, f64::NEG_INFINITY));
+    let mut b = (
+        (f64::INFINITY, f64::NEG_INFINITY),
+        (f64::INFINITY, f64::NEG_INFINITY),
+    );
     for &(x, y) in pts {
         b.0.0 = b.0.0.min(x);
         b.0.1 = b.0.1.max(x);
@@ -73,7 +76,10 @@ pub fn ellipse(pts: &[(f64, f64)], segments: usize) -> Option<Vec<(f64, f64)>> {
     let c = nalgebra::Matrix2::new(sxx, sxy, sxy, syy) / (nf - 1.0);
     let eig = nalgebra::SymmetricEigen::new(c);
     let r = CHI2_2_95.sqrt();
-    let (a, b) = (eig.eigenvalues[0].max(0.0).sqrt() * r, eig.eigenvalues[1].max(0.0).sqrt() * r);
+    let (a, b) = (
+        eig.eigenvalues[0].max(0.0).sqrt() * r,
+        eig.eigenvalues[1].max(0.0).sqrt() * r,
+    );
     let (u, v) = (eig.eigenvectors.column(0), eig.eigenvectors.column(1));
     Some(
         (0..=segments)
@@ -154,7 +160,11 @@ impl Figure for PcScatter {
             .draw()
             .map_err(e)?;
         let grouped = !self.groups.is_empty();
-        let series_levels: Vec<String> = if grouped { levels.clone() } else { vec!["specimens".into()] };
+        let series_levels: Vec<String> = if grouped {
+            levels.clone()
+        } else {
+            vec!["specimens".into()]
+        };
         for (gi, l) in series_levels.iter().enumerate() {
             let col = palette(gi);
             let pts: Vec<(f64, f64)> = if grouped {
@@ -181,11 +191,17 @@ impl Figure for PcScatter {
         }
         for (gi, el) in ells {
             chart
-                .draw_series(std::iter::once(PathElement::new(el, palette(gi).stroke_width(2))))
+                .draw_series(std::iter::once(PathElement::new(
+                    el,
+                    palette(gi).stroke_width(2),
+                )))
                 .map_err(e)?;
         }
         chart
-            .draw_series(std::iter::once(PathElement::new(vec![(0.0, 0.0), (0.0, 0.0)], BLACK)))
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(0.0, 0.0), (0.0, 0.0)],
+                BLACK,
+            )))
             .map_err(e)?
             .label("95 % ellipses")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
@@ -238,7 +254,10 @@ impl Figure for Scree {
         chart
             .draw_series((0..m).map(|i| {
                 let x = i as f64 + 1.0;
-                Rectangle::new([(x - 0.35, 0.0), (x + 0.35, 100.0 * self.proportions[i])], col.filled())
+                Rectangle::new(
+                    [(x - 0.35, 0.0), (x + 0.35, 100.0 * self.proportions[i])],
+                    col.filled(),
+                )
             }))
             .map_err(e)?
             .label("per component")
@@ -299,7 +318,11 @@ impl Figure for MeanShapeVectors {
         let all: Vec<(f64, f64)> = m.iter().chain(&lo).chain(&hi).copied().collect();
         let (xr, yr) = bounds(all.iter());
         let (xr, yr) = equal_aspect(xr, yr, 760.0, 470.0);
-        let axes = if self.mean.ncols() == 3 { " (first two principal axes of 3-D shapes)" } else { "" };
+        let axes = if self.mean.ncols() == 3 {
+            " (first two principal axes of 3-D shapes)"
+        } else {
+            ""
+        };
         let mut chart = ChartBuilder::on(root)
             .caption(
                 format!(
@@ -332,7 +355,9 @@ impl Figure for MeanShapeVectors {
                 )
                 .map_err(e)?
                 .label(format!("vector to PC{} {label}", self.pc))
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2))
+                });
             chart
                 .draw_series(shape.iter().map(|p| Circle::new(*p, 3, col.filled())))
                 .map_err(e)?;
@@ -381,7 +406,11 @@ impl TpsGrid {
         let ((x0, x1), (y0, y1)) = bounds(xy(&self.reference).iter());
         let (px, py) = (0.1 * (x1 - x0), 0.1 * (y1 - y0));
         let (x0, x1, y0, y1) = (x0 - px, x1 + px, y0 - py, y1 + py);
-        let z = if k == 3 { self.reference.column(2).mean() } else { 0.0 };
+        let z = if k == 3 {
+            self.reference.column(2).mean()
+        } else {
+            0.0
+        };
         let n = self.lines.max(2);
         let fine = 60;
         let mut out = Vec::new();
@@ -416,14 +445,20 @@ impl Figure for TpsGrid {
         let all: Vec<(f64, f64)> = grid.iter().flatten().chain(&r).chain(&t).copied().collect();
         let (xr, yr) = bounds(all.iter());
         let (xr, yr) = equal_aspect(xr, yr, 760.0, 470.0);
-        let mag = if (self.magnification - 1.0).abs() > 1e-12 {
+        let mut mag = if (self.magnification - 1.0).abs() > 1e-12 {
             format!(", difference ×{}", self.magnification)
         } else {
             String::new()
         };
+        if self.reference.ncols() == 3 {
+            mag.push_str(" (x–y plane of 3-D shapes)");
+        }
         let mut chart = ChartBuilder::on(root)
             .caption(
-                format!("TPS grid: {} → {}{mag}", self.reference_label, self.target_label),
+                format!(
+                    "TPS grid: {} → {}{mag}",
+                    self.reference_label, self.target_label
+                ),
                 (FONT, 20),
             )
             .margin(15)
@@ -442,7 +477,10 @@ impl Figure for TpsGrid {
             .map_err(e)?;
         let gc = RGBColor(120, 120, 120);
         chart
-            .draw_series(grid.into_iter().map(|l| PathElement::new(l, gc.stroke_width(1))))
+            .draw_series(
+                grid.into_iter()
+                    .map(|l| PathElement::new(l, gc.stroke_width(1))),
+            )
             .map_err(e)?
             .label("deformed grid")
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], gc.stroke_width(1)));

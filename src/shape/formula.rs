@@ -163,6 +163,9 @@ mod tests {
             .check_columns(&["species".into(), "site".into()])
             .unwrap_err()
             .to_string();
-        assert!(e.contains("`habitat`") && e.contains("species, site"), "{e}");
+        assert!(
+            e.contains("`habitat`") && e.contains("species, site"),
+            "{e}"
+        );
     }
 }

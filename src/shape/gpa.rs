@@ -114,7 +114,10 @@ impl GpaParams {
     /// Checks the values.
     pub fn validate(&self) -> ShapeResult<()> {
         if !(self.tol.is_finite() && self.tol > 0.0) {
-            return Err(ShapeError::Params(format!("tol must be > 0, got {}", self.tol)));
+            return Err(ShapeError::Params(format!(
+                "tol must be > 0, got {}",
+                self.tol
+            )));
         }
         if !(self.slide_tol.is_finite() && self.slide_tol > 0.0) {
             return Err(ShapeError::Params(format!(
@@ -123,7 +126,9 @@ impl GpaParams {
             )));
         }
         if self.max_iter == 0 || self.max_slide_passes == 0 {
-            return Err(ShapeError::Params("max_iter and max_slide_passes must be ≥ 1".into()));
+            return Err(ShapeError::Params(
+                "max_iter and max_slide_passes must be ≥ 1".into(),
+            ));
         }
         Ok(())
     }
@@ -218,7 +223,12 @@ fn rotate_all(reference: &Config, ys: &[Config]) -> Vec<Config> {
 /// `start` (geomorph: specimen 1), then onto the unit mean until `|ΔQ| ≤ tol`
 /// or `iter > cap`. Returns the rotated configurations, the unit-size mean,
 /// geomorph's pass count and Q.
-fn iterate_fixed(ys: &[Config], start: &Config, tol: f64, cap: usize) -> (Vec<Config>, Config, usize, f64, bool) {
+fn iterate_fixed(
+    ys: &[Config],
+    start: &Config,
+    tol: f64,
+    cap: usize,
+) -> (Vec<Config>, Config, usize, f64, bool) {
     let n = ys.len() as f64;
     let mut ya = rotate_all(start, ys);
     let mut m = mean(&ya);
@@ -451,7 +461,10 @@ fn converged_slide(
         }
         let (ya2, m2, it, q2, _) = iterate_fixed(&renorm, &m, params.tol, max_iter);
         let obj2 = slide_objective(&ya2, &m2, params.slide)?;
-        tracing::debug!("converged sliding pass {}: objective {obj2:.6e}", passes + 1);
+        tracing::debug!(
+            "converged sliding pass {}: objective {obj2:.6e}",
+            passes + 1
+        );
         if obj2 >= objective {
             converged = true;
             break;

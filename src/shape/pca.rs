@@ -36,7 +36,10 @@ impl PcaParams {
     /// Checks the values.
     pub fn validate(&self) -> ShapeResult<()> {
         if !(self.tol.is_finite() && self.tol >= 0.0 && self.tol < 1.0) {
-            return Err(ShapeError::Params(format!("PCA tol must be in [0, 1), got {}", self.tol)));
+            return Err(ShapeError::Params(format!(
+                "PCA tol must be in [0, 1), got {}",
+                self.tol
+            )));
         }
         Ok(())
     }
@@ -91,7 +94,11 @@ pub fn pca(configs: &[Config], params: &PcaParams) -> ShapeResult<Pca> {
     let total_variance = x.norm_squared() / denom;
     // eigenpairs (d², vectors) of the smaller cross-product matrix, decreasing
     let gram = n <= q;
-    let cross = if gram { &x * x.transpose() } else { x.transpose() * &x };
+    let cross = if gram {
+        &x * x.transpose()
+    } else {
+        x.transpose() * &x
+    };
     let eig = SymmetricEigen::new(cross);
     let mut order: Vec<usize> = (0..eig.eigenvalues.len()).collect();
     order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
@@ -175,7 +182,9 @@ mod tests {
         // deterministic pseudo-random data
         let mut s = 12345u64;
         let mut r = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5
         };
         (0..n).map(|_| Config::from_fn(p, 2, |_, _| r())).collect()
@@ -192,7 +201,11 @@ mod tests {
             r -= &mean;
         }
         let cov = x.transpose() * &x / 5.0;
-        let mut ev: Vec<f64> = SymmetricEigen::new(cov).eigenvalues.iter().copied().collect();
+        let mut ev: Vec<f64> = SymmetricEigen::new(cov)
+            .eigenvalues
+            .iter()
+            .copied()
+            .collect();
         ev.sort_by(|a, b| b.total_cmp(a));
         assert_eq!(a.components(), 5);
         for (i, e) in a.eigenvalues.iter().enumerate() {

@@ -126,9 +126,7 @@ pub fn surface_directions(surfaces: &[usize], y: &Config) -> Vec<Direction> {
     };
     let mut out = Vec::with_capacity(2 * surfaces.len());
     for &s in surfaces {
-        let mut d: Vec<(f64, usize)> = (0..p)
-            .map(|j| ((y.row(j) - y.row(s)).norm(), j))
-            .collect();
+        let mut d: Vec<(f64, usize)> = (0..p).map(|j| ((y.row(j) - y.row(s)).norm(), j)).collect();
         d.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         let take: Vec<usize> = d.iter().take(5.min(p)).map(|x| x.1).collect();
         let local = centred(&y.select_rows(take.iter()));
@@ -259,6 +257,9 @@ mod tests {
     #[test]
     fn coincident_reference_points_are_a_singular_error() {
         let r = Config::from_row_slice(3, 2, &[0., 0., 0., 0., 1., 1.]);
-        assert!(matches!(bending_energy_matrix(&r), Err(ShapeError::Singular(_))));
+        assert!(matches!(
+            bending_energy_matrix(&r),
+            Err(ShapeError::Singular(_))
+        ));
     }
 }

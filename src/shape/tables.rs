@@ -67,7 +67,10 @@ pub fn pc_scores(subjects: &[String], pca: &Pca) -> Table {
 /// residual-randomisation stage).
 pub fn anova(rows: &[AnovaRow]) -> Table {
     Table::new("anova")
-        .with("term", rows.iter().map(|r| r.term.clone()).collect::<Vec<_>>())
+        .with(
+            "term",
+            rows.iter().map(|r| r.term.clone()).collect::<Vec<_>>(),
+        )
         .with("df", rows.iter().map(|r| r.df).collect::<Vec<_>>())
         .with("ss", rows.iter().map(|r| r.ss).collect::<Vec<_>>())
         .with("ms", rows.iter().map(|r| r.ms).collect::<Vec<_>>())
@@ -87,6 +90,9 @@ mod tests {
         let t = procrustes_coords(&["a".into()], &c);
         assert_eq!(t.column_names(), vec!["subject", "point", "x", "y", "z"]);
         assert_eq!(t.rows(), 2);
-        assert_eq!(centroid_size(&["a".into()], &[1.0]).column_names(), vec!["subject", "centroid_size"]);
+        assert_eq!(
+            centroid_size(&["a".into()], &[1.0]).column_names(),
+            vec!["subject", "centroid_size"]
+        );
     }
 }

@@ -1,6 +1,10 @@
 //! Benchmarks of the shape engine on synthetic data (seeded): GPA with
 //! bending-energy sliding for 50 specimens × 500 semilandmarks (2-D), and the
 //! PCA of the aligned coordinates (n = 50 ≪ p·k = 1000: Gram route).
+//!
+//! Run with `cargo bench --bench shape -- --noplot` (or, reusing the release
+//! build, `cargo test --release --bench shape -- --bench --noplot`); criterion's
+//! own plots need system fonts.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use rand::{RngExt, SeedableRng};
