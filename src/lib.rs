@@ -20,4 +20,5 @@ pub mod progress;
 pub mod report;
 pub mod runlog;
 pub mod slice;
+pub mod shape;
 pub mod volume;

@@ -4,6 +4,7 @@
 pub mod demo;
 pub mod inspect;
 pub mod prep;
+pub mod shape;
 
 use clap::{Args, Parser, Subcommand};
 
@@ -74,6 +75,9 @@ pub enum Command {
     Landmarks(prep::LandmarksArgs),
     /// Coronal cross-sections of one scan in the normalised frame (a 3-D NRRD stack).
     Slice(prep::SliceArgs),
+    /// Procrustes shape statistics of landmark data: GPA with sliding
+    /// semilandmarks, PCA, Procrustes ANOVA table (geomorph-compatible).
+    Shape(shape::ShapeArgs),
 }
 
 /// Runs a parsed command line.
@@ -84,5 +88,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Mask(a) => prep::run_mask(&cli.global, a),
         Command::Landmarks(a) => prep::run_landmarks(&cli.global, a),
         Command::Slice(a) => prep::run_slice(&cli.global, a),
+        Command::Shape(a) => shape::run(&cli.global, a),
     }
 }
