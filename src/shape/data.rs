@@ -255,9 +255,15 @@ fn split_csv(line: &str) -> Vec<String> {
     out
 }
 
+/// A parsed CSV: header and (1-based line number, fields) rows.
+type Csv = (Vec<String>, Vec<(usize, Vec<String>)>);
+
+/// A specimen's rows while parsing: display name and (landmark, line, coordinates).
+type SpecimenRows = (String, Vec<(usize, usize, Vec<f64>)>);
+
 /// Header + rows of a CSV text; blank lines skipped; every row must have as
 /// many fields as the header.
-fn parse_csv(text: &str, path: &Path) -> FileResult<(Vec<String>, Vec<(usize, Vec<String>)>)> {
+fn parse_csv(text: &str, path: &Path) -> FileResult<Csv> {
     let mut lines = text
         .lines()
         .enumerate()
@@ -327,7 +333,7 @@ pub fn parse_landmarks(text: &str, path: &Path) -> FileResult<LandmarkSet> {
     let coord_cols: Vec<usize> = [Some(c_x), Some(c_y), c_z].into_iter().flatten().collect();
 
     let mut order: Vec<String> = Vec::new();
-    let mut by_spec: HashMap<String, (String, Vec<(usize, usize, Vec<f64>)>)> = HashMap::new();
+    let mut by_spec: HashMap<String, SpecimenRows> = HashMap::new();
     for (line, f) in &rows {
         let key = f[c_spec].clone();
         if key.is_empty() {
