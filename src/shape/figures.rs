@@ -131,6 +131,12 @@ impl Figure for PcScatter {
                 ells.push((gi, el));
             }
         }
+        if self.groups.is_empty()
+            && let Some(el) = ellipse(&self.points, 120)
+        {
+            all.extend(el.iter().copied());
+            ells.push((0, el));
+        }
         let (xr2, yr2) = bounds(all.iter());
         let xr = (xr.0.min(xr2.0), xr.1.max(xr2.1));
         let yr = (yr.0.min(yr2.0), yr.1.max(yr2.1));
@@ -183,11 +189,6 @@ impl Figure for PcScatter {
                 .map_err(e)?
                 .label(format!("{l} (n = {count})"))
                 .legend(move |(x, y)| Circle::new((x + 10, y), 5, col.filled()));
-        }
-        if !grouped {
-            if let Some(el) = ellipse(&self.points, 120) {
-                ells.push((0, el));
-            }
         }
         for (gi, el) in ells {
             chart
