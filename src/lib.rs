@@ -14,6 +14,7 @@ pub mod cli;
 pub mod frame;
 pub mod inspect;
 pub mod io;
+pub mod phantom;
 pub mod report;
 pub mod runlog;
 pub mod volume;

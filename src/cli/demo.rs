@@ -1,8 +1,19 @@
 //! `rhinomorph demo`: the whole study on the built-in synthetic cohort.
+//!
+//! Generates the default cohort (analyses/demo.toml, embedded) into a
+//! temporary folder and runs what the stages built so far can produce into
+//! `reports/demo/`: `run.json` and `tables/subjects.csv`. Later stages extend
+//! this command.
 
 use super::GlobalArgs;
+use crate::phantom::{GroupSpec, PhantomParams, cohort};
+use anyhow::Context;
 use clap::Args;
+use serde::Deserialize;
 use std::path::PathBuf;
+
+/// The embedded demo study file.
+pub const DEMO_STUDY: &str = include_str!("../../analyses/demo.toml");
 
 /// Arguments of `demo`.
 #[derive(Debug, Args)]
@@ -12,15 +23,97 @@ pub struct DemoArgs {
     pub out: PathBuf,
 }
 
+/// The parts of the demo study file the demo needs until the study-file
+/// parser (src/study.rs) takes over.
+#[derive(Debug, Deserialize)]
+struct DemoStudy {
+    name: String,
+    seed: u64,
+    generator: Generator,
+}
+
+#[derive(Debug, Deserialize)]
+struct Generator {
+    kind: String,
+    groups: String,
+    #[serde(default)]
+    params: PhantomParams,
+}
+
 /// Runs `demo`: writes what the stages built so far can produce.
-pub fn run(_global: &GlobalArgs, args: DemoArgs) -> anyhow::Result<()> {
-    let mut record = crate::runlog::RunRecord::new("demo");
-    record.params = serde_json::json!({ "stages": [] });
-    std::fs::create_dir_all(&args.out)?;
-    record.write(&args.out.join("run.json"))?;
-    eprintln!(
-        "demo: stages available so far: io (NRRD, NIfTI). Wrote {}",
-        args.out.join("run.json").display()
+pub fn run(global: &GlobalArgs, args: DemoArgs) -> anyhow::Result<()> {
+    let study: DemoStudy = toml::from_str(DEMO_STUDY).context("embedded analyses/demo.toml")?;
+    anyhow::ensure!(
+        study.generator.kind == "phantom",
+        "embedded demo study: generator kind `{}` (expected `phantom`)",
+        study.generator.kind
     );
+    let mut record = crate::runlog::RunRecord::new("demo");
+    record.seed = Some(study.seed);
+    let groups = GroupSpec::parse_list(&study.generator.groups)?;
+    let specs = cohort::plan(None, &groups, &study.generator.params)?;
+    let tmp = tempfile::tempdir().context("creating a temporary folder for the cohort")?;
+    let pb = super::phantom::progress(global, specs.len() as u64, "demo: phantom");
+    let written = record.time("phantom", || {
+        cohort::generate_and_write(tmp.path(), &specs, study.seed, &|| pb.inc(1))
+    })?;
+    pb.finish_and_clear();
+    record.params = serde_json::json!({
+        "study": study.name,
+        "stages": ["phantom"],
+        "phantom": study.generator.params,
+        "groups": groups,
+        "ams_choana_source": "phantom ground truth (landmark stage not yet available)",
+    });
+    for w in &written {
+        record.subjects.push(crate::runlog::SubjectStatus {
+            subject: w.spec.id.clone(),
+            status: "ok".into(),
+            reason: String::new(),
+        });
+    }
+    let tables = args.out.join("tables");
+    subjects_table(&written).write(&tables)?;
+    record.write(&args.out.join("run.json"))?;
+    if !global.quiet {
+        eprintln!(
+            "demo: {} phantom subjects in {} groups; stages available so far: phantom. Wrote {} and {}",
+            written.len(),
+            groups.len(),
+            args.out.join("run.json").display(),
+            tables.join("subjects.csv").display()
+        );
+    }
     Ok(())
+}
+
+/// `subjects.csv` of the output contract: subject, status, reason,
+/// ams_choana_mm, scale_factor, then the group and covariates.
+fn subjects_table(written: &[cohort::Written]) -> crate::report::Table {
+    let n = written.len();
+    let t = crate::report::Table::new("subjects")
+        .with(
+            "subject",
+            written
+                .iter()
+                .map(|w| w.spec.id.clone())
+                .collect::<Vec<_>>(),
+        )
+        .with("status", vec!["ok"; n])
+        .with("reason", vec![None::<String>; n])
+        .with(
+            "ams_choana_mm",
+            written
+                .iter()
+                .map(|w| w.truth.ams_choana_mm)
+                .collect::<Vec<_>>(),
+        )
+        .with(
+            "scale_factor",
+            written
+                .iter()
+                .map(|w| 60.0 / w.truth.ams_choana_mm)
+                .collect::<Vec<_>>(),
+        );
+    cohort::with_covariates(t, written, false)
 }

@@ -3,6 +3,7 @@
 
 pub mod demo;
 pub mod inspect;
+pub mod phantom;
 
 use clap::{Args, Parser, Subcommand};
 
@@ -66,6 +67,9 @@ pub enum Command {
     /// Run the whole study on the built-in synthetic cohort (no input files
     /// needed) and write the report to reports/demo/.
     Demo(demo::DemoArgs),
+    /// Write a synthetic cohort of nasal airways with ground truth (labels,
+    /// passage labels, landmarks, features).
+    Phantom(phantom::PhantomArgs),
 }
 
 /// Runs a parsed command line.
@@ -73,5 +77,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Inspect(a) => inspect::run(&cli.global, a),
         Command::Demo(a) => demo::run(&cli.global, a),
+        Command::Phantom(a) => phantom::run(&cli.global, a),
     }
 }
