@@ -89,9 +89,9 @@ pub fn run(global: &GlobalArgs, args: DemoArgs) -> anyhow::Result<()> {
 
 /// `subjects.csv` of the output contract: subject, status, reason,
 /// ams_choana_mm, scale_factor, then the group and covariates.
-fn subjects_table(written: &[cohort::Written]) -> crate::report::Table {
+fn subjects_table(written: &[cohort::Written]) -> crate::report::table::Table {
     let n = written.len();
-    let t = crate::report::Table::new("subjects")
+    let t = crate::report::table::Table::new("subjects")
         .with(
             "subject",
             written

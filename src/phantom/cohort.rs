@@ -11,7 +11,7 @@ use super::raster::{Rasters, voxelise};
 use super::truth::{Truth, truth};
 use super::{GroupSpec, PhantomError, PhantomParams};
 use crate::io::{FileResult, atomic};
-use crate::report::Table;
+use crate::report::table::Table;
 use crate::volume::AnyVolume;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

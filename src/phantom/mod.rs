@@ -151,7 +151,7 @@ impl Default for PhantomParams {
             ams_choana_mm: Dist::new(60.0, 4.0, 50.0, 70.0),
             septal_deviation_mm: Dist::new(0.0, 1.5, -5.0, 5.0),
             nasal_cycle_asymmetry: Dist::new(0.12, 0.08, 0.0, 0.35),
-            passage_width_scale: Dist::new(1.0, 0.08, 0.75, 1.3),
+            passage_width_scale: Dist::new(1.0, 0.06, 0.8, 1.25),
             p_four_conchae: 0.3,
             p_congestion: 0.3,
             p_broken_given_congestion: 0.5,

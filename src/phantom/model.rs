@@ -11,18 +11,21 @@
 //! thick curve; its centreline is the section's analytic skeleton). Heights
 //! `h` are measured from the nasal floor `z_f(y)`; `u` is the distance from
 //! the midline towards the side's lateral wall; `x = σ u` with σ = −1 right,
-//! +1 left. Lengths below are for L = 60 mm and scale with `s = L / 60`.
+//! +1 left. Lengths below are for L = 60 mm; along y they scale with
+//! L / 60, within a cross-section with √(L / 60) (so cavity volume grows as
+//! L^1.5, keeping the cohort in the real 15–30 mL); radii (passage
+//! thicknesses) do not scale.
 //!
 //! * **septal strip** (common meatus): along the septum from the floor to the
 //!   roof `H(t)` (t = y / L), medial edge at the septum (half thickness 1.2),
-//!   radius 2.2 below the middle-meatus root `h_m` = 21 and 1.1 above; split at
+//!   radius 1.9 below the middle-meatus root `h_m` = 21 and 1.0 above; split at
 //!   `h_m` into a lower tube (role inferior) and an upper tube (superior);
 //! * **floor** (inferior meatus, bottom): from the septal strip to the
 //!   lateral wall at `W_f` ≈ 14 along the floor;
 //! * **inferior-meatus arm**: up the lateral wall to h ≈ 13, hooking medially
 //!   over the inferior concha (t ∈ [0.18, 0.96]);
 //! * **middle meatus**: leaves the septal strip at `h_m` (the paper's main
-//!   branch point), runs laterally under the middle concha to `W_m` = 11.5 and
+//!   branch point), runs laterally under the middle concha to `W_m` = 12 and
 //!   up its lateral side (t ∈ [0.26, 0.92]);
 //! * **superior meatus** (t ∈ [0.45, 0.9]) and, with 4 conchae, **supreme
 //!   meatus** (t ∈ [0.55, 0.88]): short branches of the upper septal strip;
@@ -535,6 +538,62 @@ pub const VESTIBULE_MM: f64 = 12.0;
 /// Slope of the vestibule floor (rising anteriorly), degrees.
 const VESTIBULE_FLOOR_DEG: f64 = 20.0;
 
+/// Profiles along t = y / L (knots (t, mm) at L = 60 mm), tuned against the
+/// coronal slices of NasalSeg P001 (see `examples/contact_sheet.rs`).
+/// Lower septal strip radius.
+const R_SEPTAL_LOWER: [(f64, f64); 7] = [
+    (-0.2, 1.8),
+    (0.0, 1.53),
+    (0.3, 1.71),
+    (0.4, 1.89),
+    (0.8, 1.89),
+    (0.92, 3.06),
+    (1.0, 4.32),
+];
+/// Upper septal strip radius.
+const R_SEPTAL_UPPER: [(f64, f64); 6] = [
+    (-0.2, 1.44),
+    (0.0, 1.26),
+    (0.3, 1.08),
+    (0.8, 1.03),
+    (0.92, 2.25),
+    (1.0, 3.87),
+];
+/// Floor (inferior meatus) radius.
+const R_FLOOR: [(f64, f64); 8] = [
+    (-0.2, 2.25),
+    (-0.1, 3.15),
+    (0.0, 2.88),
+    (0.15, 1.8),
+    (0.3, 1.26),
+    (0.8, 1.26),
+    (0.92, 2.25),
+    (1.0, 3.87),
+];
+/// Lateral end of the floor (distance of the lateral wall from the midline).
+const W_FLOOR: [(f64, f64); 8] = [
+    (-0.2, 4.0),
+    (-0.1, 7.0),
+    (0.0, 8.0),
+    (0.2, 9.0),
+    (0.3, 13.0),
+    (0.8, 14.0),
+    (0.95, 12.0),
+    (1.0, 11.0),
+];
+/// Roof height above the floor.
+const ROOF: [(f64, f64); 9] = [
+    (-0.2, 9.0),
+    (-0.1, 16.0),
+    (0.0, 24.0),
+    (0.15, 34.0),
+    (0.3, 41.0),
+    (0.5, 44.0),
+    (0.75, 44.0),
+    (0.88, 38.0),
+    (1.0, 26.0),
+];
+
 /// One subject's airway model: its sections and pose.
 #[derive(Debug, Clone)]
 pub struct Model {
@@ -647,27 +706,15 @@ impl Model {
     /// Roof height H above the floor at y (mm).
     pub fn roof_height(&self, y: f64) -> f64 {
         let t = y / self.length();
-        let s = self.length() / 60.0;
-        s * pl(
-            t,
-            &[
-                (-0.2, 9.0),
-                (-0.1, 16.0),
-                (0.0, 24.0),
-                (0.15, 34.0),
-                (0.3, 40.0),
-                (0.5, 44.0),
-                (0.75, 44.0),
-                (0.88, 38.0),
-                (1.0, 26.0),
-            ],
-        )
+        let s = (self.length() / 60.0).sqrt();
+        s * pl(t, &ROOF)
     }
 
     /// The cavity section at y with its floor at `zf`.
     pub fn cavity_section(&self, y: f64, zf: f64) -> Section {
         let l = self.length();
-        let s = l / 60.0;
+        // Cross-section dimensions scale as √(L / 60) (lengths along y as L / 60).
+        let s = (l / 60.0).sqrt();
         let t = y / l;
         let sp = &self.subject;
         let mut tubes: Vec<Option<Tube>> = vec![None; N_SLOTS];
@@ -680,56 +727,13 @@ impl Model {
         for side in Side::BOTH {
             let sg = side.sigma();
             let kf = self.side_factor(side, y) * sp.passage_width_scale * valve;
-            let rad = |base: f64| (base * s * kf).max(MIN_RADIUS_MM);
-            let r_sl = rad(pl(
-                t,
-                &[
-                    (-0.2, 2.0),
-                    (0.0, 1.7),
-                    (0.3, 1.9),
-                    (0.4, 2.2),
-                    (0.8, 2.2),
-                    (0.92, 3.5),
-                    (1.0, 5.0),
-                ],
-            ));
-            let r_su = rad(pl(
-                t,
-                &[
-                    (-0.2, 1.6),
-                    (0.0, 1.4),
-                    (0.3, 1.2),
-                    (0.8, 1.1),
-                    (0.92, 2.5),
-                    (1.0, 4.5),
-                ],
-            ));
-            let r_f = rad(pl(
-                t,
-                &[
-                    (-0.2, 2.5),
-                    (-0.1, 3.5),
-                    (0.0, 3.2),
-                    (0.15, 2.0),
-                    (0.3, 1.4),
-                    (0.8, 1.4),
-                    (0.92, 2.5),
-                    (1.0, 4.5),
-                ],
-            ));
-            let w_f = s * pl(
-                t,
-                &[
-                    (-0.2, 4.0),
-                    (-0.1, 7.0),
-                    (0.0, 8.0),
-                    (0.2, 9.0),
-                    (0.3, 13.0),
-                    (0.8, 14.0),
-                    (0.95, 12.0),
-                    (1.0, 11.0),
-                ],
-            );
+            // Passage (mucosal gap) thickness does not scale with the head: cavity
+            // volume grows as s², keeping the cohort within the real 15–30 mL.
+            let rad = |base: f64| (base * kf).max(MIN_RADIUS_MM);
+            let r_sl = rad(pl(t, &R_SEPTAL_LOWER));
+            let r_su = rad(pl(t, &R_SEPTAL_UPPER));
+            let r_f = rad(pl(t, &R_FLOOR));
+            let w_f = s * pl(t, &W_FLOOR);
             // Septal strip radius at height h (2 mm transition around h_m).
             let r_at = |h: f64| {
                 let q = smoothstep(h, h_m - 2.0 * s, h_m + 2.0 * s);
@@ -764,13 +768,20 @@ impl Model {
             }
             // Floor of the inferior meatus.
             tubes[slot(side, Role::Floor)] = Some(Tube::new(
-                vec![pt(xc(r_f), r_f), pt(sg * w_f, r_f)],
+                // Medial end inside the septal strip but never across the septum.
+                vec![
+                    pt(
+                        sg * (ts2 + r_f.max(r_at(r_f))) + self.septal_shift(y, r_f, roof),
+                        r_f,
+                    ),
+                    pt(sg * w_f, r_f),
+                ],
                 vec![r_f, r_f],
             ));
             // Lateral arm of the inferior meatus.
             let a_i = smoothstep(t, 0.18, 0.32) * (1.0 - smoothstep(t, 0.86, 0.96));
             if a_i > 0.02 {
-                let r = rad(1.2 * a_i.powf(0.3));
+                let r = rad(1.1 * a_i.powf(0.3));
                 tubes[slot(side, Role::InferiorArm)] = Some(Tube::new(
                     vec![
                         pt(sg * w_f, r_f),
@@ -784,9 +795,9 @@ impl Model {
             let m = smoothstep(t, 0.26, 0.36) * (1.0 - smoothstep(t, 0.82, 0.92));
             let upper_len = top - split;
             if m > 0.02 && top > h_m {
-                let r = rad(1.15 * m.powf(0.3));
+                let r = rad(1.1 * m.powf(0.3));
                 let root = [xc(h_m), h_m];
-                let w_m = 11.5 * s;
+                let w_m = 12.0 * s;
                 let x1 = root[0] + (sg * w_m - root[0]) * m;
                 let h1 = h_m - 1.0 * s * m;
                 let tube = Tube::new(
@@ -834,9 +845,10 @@ impl Model {
         let l = self.length();
         let s = l / 60.0;
         let tau = ((y - l) / (NASOPHARYNX_MM * s)).clamp(0.0, 1.0);
-        let r = s * pl(tau, &[(0.0, 13.0), (0.15, 10.5), (1.0, 7.0)]);
-        let hl = s * pl(tau, &[(0.0, 6.0), (1.0, 4.0)]);
-        let zc = self.floor_z(l) + s * (13.0 - 20.0 * tau * tau);
+        let sc = s.sqrt();
+        let r = sc * pl(tau, &[(0.0, 13.0), (0.15, 10.5), (1.0, 7.0)]);
+        let hl = sc * pl(tau, &[(0.0, 6.0), (1.0, 4.0)]);
+        let zc = self.floor_z(l) + sc * (13.0 - 20.0 * tau * tau);
         let mut tubes: Vec<Option<Tube>> = if y - l <= 1.5 * s {
             at_l.tubes.clone()
         } else {
