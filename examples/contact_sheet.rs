@@ -15,9 +15,9 @@ use rhinomorph::report::plot::{FONT, palette, register_fonts, write_png_rgb};
 use rhinomorph::volume::Volume;
 use std::path::PathBuf;
 
-const MM_PER_PX: f64 = 0.4;
-const TILE_MM: f64 = 64.0;
-const PER_ROW: usize = 10;
+const MM_PER_PX: f64 = 0.35;
+const TILE_MM: f64 = 56.0;
+const PER_ROW: usize = 8;
 
 /// Proportions of one label volume, measured identically on phantom and real.
 struct Stats {
@@ -148,7 +148,7 @@ fn passage_colour(v: i32) -> Option<RGBColor> {
         1 => RGBColor(40, 40, 40),
         2 => palette(2),
         3 => palette(0),
-        4 => RGBColor(170, 170, 170),
+        4 => palette(3),
         _ => return None,
     };
     match v {
@@ -222,11 +222,8 @@ fn main() -> anyhow::Result<()> {
         "left cavity (4)",
         "nasopharynx (5)",
     ];
-    for l in 3..=5 {
-        println!(
-            "| volume {} mL | {:.1} | {:.1} |",
-            names[l], a.ml[l], b.ml[l]
-        );
+    for (l, name) in names.iter().enumerate().skip(3) {
+        println!("| volume {name} mL | {:.1} | {:.1} |", a.ml[l], b.ml[l]);
     }
     println!(
         "| volume 3+4 mL | {:.1} | {:.1} |",
@@ -292,7 +289,7 @@ fn main() -> anyhow::Result<()> {
                 ("inferior", RGBColor(40, 40, 40)),
                 ("middle", palette(2)),
                 ("superior", palette(0)),
-                ("common", RGBColor(170, 170, 170)),
+                ("common", palette(3)),
                 ("nasopharynx", palette(4)),
             ],
         },
