@@ -3,6 +3,7 @@
 
 pub mod demo;
 pub mod inspect;
+pub mod phantom;
 pub mod prep;
 pub mod shape;
 
@@ -78,6 +79,9 @@ pub enum Command {
     /// Procrustes shape statistics of landmark data: GPA with sliding
     /// semilandmarks, PCA, Procrustes ANOVA table (geomorph-compatible).
     Shape(shape::ShapeArgs),
+    /// Write a synthetic cohort of nasal airways with ground truth (labels,
+    /// passage labels, landmarks, features).
+    Phantom(phantom::PhantomArgs),
 }
 
 /// Runs a parsed command line.
@@ -89,5 +93,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Landmarks(a) => prep::run_landmarks(&cli.global, a),
         Command::Slice(a) => prep::run_slice(&cli.global, a),
         Command::Shape(a) => shape::run(&cli.global, a),
+        Command::Phantom(a) => phantom::run(&cli.global, a),
     }
 }
