@@ -12,12 +12,12 @@
 //! * **choana**: the centroid of the interface between the cavity labels and
 //!   the nasopharynx label (midpoints of face-adjacent voxel pairs);
 //! * **AMS**: on the mid-sagittal plane, at the anterior end of the nasal
-//!   floor: anteriority = the 2nd percentile (most anterior) of the cavity
-//!   voxels' anterior–posterior coordinate, height = the 5th percentile of the
-//!   heights of the voxels in the anterior third of the cavity (the anterior
-//!   nasal floor), each averaged over the two sides; heights along the plane's
-//!   superior direction. Because the labels stop inside the vestibule, this
-//!   lies a few mm anterior of the bony AMS: a surrogate, not the bone point.
+//!   floor: height = the 5th percentile of the heights of the cavity voxels in
+//!   the anterior third of the cavity (the anterior nasal floor); anteriority =
+//!   the most anterior 1 mm bin (from the 2nd-percentile front of the cavity)
+//!   whose lowest voxel lies within 1.5 mm of that floor height — in front of
+//!   it the vestibule floor rises; each averaged over the two sides, heights
+//!   along the plane's superior direction. A surrogate, not the bone point.
 
 use super::AlignError;
 use crate::frame::LpsPoint;
@@ -175,8 +175,20 @@ pub fn from_label_mask(mask: &AirwayMask) -> Result<Landmarks, AlignError> {
         let third = front - (front - back) / 3.0;
         let mut z: Vec<f64> = hs.iter().filter(|h| h.1 >= third).map(|h| h.0).collect();
         z.sort_by(f64::total_cmp);
-        fronts.push(front);
-        heights.push(z[(z.len() as f64 * 0.05) as usize]);
+        let floor = z[(z.len() as f64 * 0.05) as usize];
+        // The anterior end of the floor: the most anterior 1 mm bin whose lowest
+        // voxel is within 1.5 mm of the floor height (the vestibule rises in front).
+        let nbins = ((front - back).max(1.0)).ceil() as usize + 1;
+        let mut low = vec![f64::INFINITY; nbins];
+        for h in &hs {
+            if h.1 <= front && h.1 >= back {
+                let b = ((front - h.1).floor() as usize).min(nbins - 1);
+                low[b] = low[b].min(h.0);
+            }
+        }
+        let b = low.iter().position(|&l| l <= floor + 1.5).unwrap_or(0);
+        fronts.push(front - b as f64 - 0.5);
+        heights.push(floor);
     }
     let front = 0.5 * (fronts[0] + fronts[1]);
     let height = 0.5 * (heights[0] + heights[1]);
