@@ -16,4 +16,5 @@ pub mod inspect;
 pub mod io;
 pub mod report;
 pub mod runlog;
+pub mod skeleton;
 pub mod volume;

@@ -3,6 +3,7 @@
 
 pub mod demo;
 pub mod inspect;
+pub mod skeleton;
 
 use clap::{Args, Parser, Subcommand};
 
@@ -66,6 +67,8 @@ pub enum Command {
     /// Run the whole study on the built-in synthetic cohort (no input files
     /// needed) and write the report to reports/demo/.
     Demo(demo::DemoArgs),
+    /// Skeleton of one 2-D binary image (PBM, PNG or 2-D NRRD), same format out.
+    Skeleton(skeleton::SkeletonArgs),
 }
 
 /// Runs a parsed command line.
@@ -73,5 +76,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Inspect(a) => inspect::run(&cli.global, a),
         Command::Demo(a) => demo::run(&cli.global, a),
+        Command::Skeleton(a) => skeleton::run(&cli.global, a),
     }
 }

@@ -8,6 +8,8 @@ pub mod error;
 pub mod limits;
 pub mod nifti;
 pub mod nrrd;
+pub mod pbm;
+pub mod png;
 
 pub use error::{FileError, FileResult, Problem};
 pub use limits::ReadLimits;

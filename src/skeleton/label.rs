@@ -1,0 +1,614 @@
+//! Side split and the paper's per-passage labelling of a coronal slice.
+//!
+//! Paper, *Per-passage CSA calculation*: "After localization of the main branch
+//! point (the point where the middle turbinate branches from the main
+//! passage), the three skeletal branches from this point are cut off at
+//! distance r = 3 mm …, and then the 'inferior' branch is taken to be the
+//! branch with most negative minimum in the top-bottom direction. The 'middle'
+//! branch … with the most negative minimum in the left-right direction
+//! (assuming the right passageway; for the left passageway this is reversed)."
+//! Then every other curve takes the label of the labelled curve closest to one
+//! of its end points, and finally every mask pixel is labelled by growth.
+//!
+//! # Slice frame
+//! A coronal slice is an [`Image`] whose [`Geometry2`] maps pixel `(i, j)` to
+//! `(x, z) = origin + D · (i, j)` in mm: `x` is patient-left positive (the
+//! mid-sagittal plane is `x = 0`, so the right passage lies at `x < 0`) and
+//! `z` is superior positive. "Top–bottom" is `z`, "left–right" is `x`; for
+//! the right passage lateral is `-x`, for the left `+x`. Any spacing, sign or
+//! obliqueness of `D` is honoured; distances are Euclidean in mm.
+//!
+//! # Choices where the paper is silent
+//! - **Main branch point**: among branch points with at least three curves,
+//!   the one whose *third-largest arm* is longest (an arm is all skeleton
+//!   reachable through one of its curves without passing the point): the
+//!   junction that is most genuinely three-way. Spur junctions have one short
+//!   arm and lose. Its three branches are its curves with the three largest
+//!   arms; further curves there are labelled like any other curve.
+//! - **Cut**: a branch keeps its pixels farther than `branch_cut_mm` from the
+//!   branch point; a branch with no pixel that far is used uncut. Skeleton
+//!   pixels within the cut radius are labelled by the pixel growth.
+//! - **Middle / superior**: the middle branch is chosen among the two that are
+//!   not inferior; the remaining one is *superior* (the passage above the
+//!   middle meatus, paper Fig. 14, blue).
+//! - **No branch point** (anterior slices, a single passage, or a skeleton
+//!   without a three-way junction): every pixel of that side is `common` and
+//!   the result carries [`LabelWarning::NoBranchPoint`].
+//! - **Growth**: exact "closest unlabelled pixel to the labelled set" by a
+//!   priority queue of (unlabelled, labelled) pixel pairs. Every mask
+//!   component holds labelled pixels, so the closest pair is never farther
+//!   apart than one diagonal pixel step `d`; each newly labelled pixel pushes
+//!   its unlabelled mask pixels within `d`. A mask component without any
+//!   labelled pixel (possible with `zhang-suen`, which can erase 2×2 blocks)
+//!   is reached by an exhaustive search for the closest pair. Ties in
+//!   distance go to the passage in the order inferior, middle, superior,
+//!   common, which keeps mirror images mirrored.
+
+use super::graph::{NodeKind, SkeletonGraph, pixel_distance_mm, prune_spurs};
+use super::{SkeletonError, SkeletonParams, thin};
+use crate::volume::{Geometry2, Image};
+use ndarray::Array2;
+use serde::{Deserialize, Serialize};
+use std::cmp::{Ordering, Reverse};
+use std::collections::BinaryHeap;
+
+/// Which nasal cavity a pixel belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Side {
+    /// Patient right (`x < 0`).
+    Right,
+    /// Patient left (`x > 0`).
+    Left,
+    /// Nasopharynx (both sides joined), or pixels exactly on `x = 0`.
+    Common,
+}
+
+/// Passage label of a cavity pixel (the `passage` column of `csa.csv`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Passage {
+    /// Inferior meatus (paper Fig. 14, black).
+    Inferior,
+    /// Middle meatus (green).
+    Middle,
+    /// The passage above the middle meatus, superior meatus included (blue).
+    Superior,
+    /// Not split: nasopharynx, or a slice without a main branch point.
+    Common,
+}
+
+impl Passage {
+    /// Name as written in tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Inferior => "inferior",
+            Self::Middle => "middle",
+            Self::Superior => "superior",
+            Self::Common => "common",
+        }
+    }
+}
+
+/// A labelling that needed a fallback.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "warning", rename_all = "snake_case")]
+pub enum LabelWarning {
+    /// The side's skeleton has no three-way branch point: all its pixels are `common`.
+    NoBranchPoint {
+        /// Which side.
+        side: Side,
+    },
+}
+
+/// Label values of a NasalSeg-style cavity label map (`labels/P###_seg.nrrd`:
+/// 3 right nasal cavity, 4 left nasal cavity, 5 nasopharynx).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CavityLabels {
+    /// Right nasal cavity.
+    pub right: i32,
+    /// Left nasal cavity.
+    pub left: i32,
+    /// Nasopharynx.
+    pub nasopharynx: i32,
+}
+
+impl Default for CavityLabels {
+    fn default() -> Self {
+        Self {
+            right: 3,
+            left: 4,
+            nasopharynx: 5,
+        }
+    }
+}
+
+/// Labels of one side of a slice.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SideLabels {
+    /// Which side.
+    pub side: Side,
+    /// Passage of every pixel of this side's mask; `None` off it.
+    pub passage: Array2<Option<Passage>>,
+    /// The (pruned) skeleton of this side's mask.
+    pub skeleton: Array2<bool>,
+    /// Its graph.
+    pub graph: SkeletonGraph,
+    /// The main branch point, when one was found.
+    pub main_branch_point: Option<[usize; 2]>,
+    /// Set when a fallback was used.
+    pub warning: Option<LabelWarning>,
+}
+
+/// Labels of a whole slice.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SliceLabels {
+    /// Side of every mask pixel; `None` off the mask.
+    pub side: Array2<Option<Side>>,
+    /// Passage of every mask pixel; `None` off the mask.
+    pub passage: Array2<Option<Passage>>,
+    /// Per-side details, in the order right, left, common (sides with pixels only).
+    pub sides: Vec<SideLabels>,
+    /// Fallbacks used.
+    pub warnings: Vec<LabelWarning>,
+}
+
+fn position(g: &Geometry2, p: [usize; 2]) -> [f64; 2] {
+    let v = g.origin + g.directions * nalgebra::Vector2::new(p[0] as f64, p[1] as f64);
+    [v[0], v[1]]
+}
+
+fn check_geometry(g: &Geometry2) -> Result<(), SkeletonError> {
+    let det = g.directions.determinant();
+    if !det.is_finite() || det == 0.0 || g.origin.iter().any(|v| !v.is_finite()) {
+        return Err(SkeletonError::Geometry(
+            "pixel directions must be finite and independent".into(),
+        ));
+    }
+    Ok(())
+}
+
+/// Splits a slice mask into right, left and common masks.
+///
+/// - `nasopharynx = true` (the slice lies behind the choana): every pixel is `common`.
+/// - With a cavity label image (same grid): pixels labelled `right` / `left` /
+///   `nasopharynx` get that side; other mask pixels fall back to the plane rule.
+/// - Plane rule: `x < 0` right, `x > 0` left, `x = 0` common.
+pub fn split_sides(
+    mask: &Image<bool>,
+    cavity: Option<&Image<i32>>,
+    nasopharynx: bool,
+    labels: &CavityLabels,
+) -> Result<Array2<Option<Side>>, SkeletonError> {
+    check_geometry(&mask.geometry)?;
+    let shape = mask.data.dim();
+    if let Some(c) = cavity {
+        if c.data.dim() != shape {
+            return Err(SkeletonError::ShapeMismatch {
+                what: "cavity label image",
+                expected: [shape.0, shape.1],
+                actual: [c.data.dim().0, c.data.dim().1],
+            });
+        }
+    }
+    Ok(Array2::from_shape_fn(shape, |(i, j)| {
+        if !mask.data[[i, j]] {
+            return None;
+        }
+        if nasopharynx {
+            return Some(Side::Common);
+        }
+        if let Some(c) = cavity {
+            let l = c.data[[i, j]];
+            if l == labels.right {
+                return Some(Side::Right);
+            } else if l == labels.left {
+                return Some(Side::Left);
+            } else if l == labels.nasopharynx {
+                return Some(Side::Common);
+            }
+        }
+        let x = position(&mask.geometry, [i, j])[0];
+        Some(if x < 0.0 {
+            Side::Right
+        } else if x > 0.0 {
+            Side::Left
+        } else {
+            Side::Common
+        })
+    }))
+}
+
+/// Splits a slice into sides and labels the passages of each.
+pub fn label_slice(
+    mask: &Image<bool>,
+    cavity: Option<&Image<i32>>,
+    nasopharynx: bool,
+    labels: &CavityLabels,
+    params: &SkeletonParams,
+) -> Result<SliceLabels, SkeletonError> {
+    params.validate()?;
+    let side = split_sides(mask, cavity, nasopharynx, labels)?;
+    let shape = mask.data.dim();
+    let mut passage = Array2::from_elem(shape, None);
+    let mut sides = Vec::new();
+    let mut warnings = Vec::new();
+    for s in [Side::Right, Side::Left, Side::Common] {
+        let data = side.mapv(|v| v == Some(s));
+        if !data.iter().any(|&b| b) {
+            continue;
+        }
+        let sub = Image {
+            data,
+            geometry: mask.geometry,
+        };
+        let r = label_passages(&sub, s, params)?;
+        for (p, l) in passage.iter_mut().zip(r.passage.iter()) {
+            if l.is_some() {
+                *p = *l;
+            }
+        }
+        warnings.extend(r.warning);
+        sides.push(r);
+    }
+    Ok(SliceLabels {
+        side,
+        passage,
+        sides,
+        warnings,
+    })
+}
+
+/// Labels the passages of one side's mask (paper rules, see the module docs).
+/// `Side::Common` labels every pixel `common`.
+pub fn label_passages(
+    mask: &Image<bool>,
+    side: Side,
+    params: &SkeletonParams,
+) -> Result<SideLabels, SkeletonError> {
+    params.validate()?;
+    check_geometry(&mask.geometry)?;
+    let g = &mask.geometry;
+    let shape = mask.data.dim();
+    let raw = thin(mask.data.view(), params.method);
+    let (skeleton, graph) = prune_spurs(raw.view(), g, params.prune_spur_mm);
+    let all_common = |warning| {
+        Ok(SideLabels {
+            side,
+            passage: mask.data.mapv(|b| b.then_some(Passage::Common)),
+            skeleton: skeleton.clone(),
+            graph: graph.clone(),
+            main_branch_point: None,
+            warning,
+        })
+    };
+    if side == Side::Common || !mask.data.iter().any(|&b| b) {
+        return all_common(None);
+    }
+    let Some(main) = main_branch_point(&graph) else {
+        return all_common(Some(LabelWarning::NoBranchPoint { side }));
+    };
+    let centre = graph.nodes[main].pixel;
+    let r = params.branch_cut_mm;
+
+    // The three branches: curves at the main point with the largest arms.
+    let mut incident: Vec<(usize, f64)> = graph.nodes[main]
+        .curves
+        .iter()
+        .map(|&c| (c, arm_length(&graph, main, c)))
+        .collect();
+    incident.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+    let branches: Vec<Vec<[usize; 2]>> = incident[..3]
+        .iter()
+        .map(|&(c, _)| {
+            let all: Vec<[usize; 2]> = graph.curves[c]
+                .pixels
+                .iter()
+                .copied()
+                .filter(|p| !graph.nodes[main].pixels.contains(p))
+                .collect();
+            let cut: Vec<[usize; 2]> = all
+                .iter()
+                .copied()
+                .filter(|&p| pixel_distance_mm(g, p, centre) > r)
+                .collect();
+            if !cut.is_empty() {
+                cut
+            } else if !all.is_empty() {
+                all
+            } else {
+                graph.curves[c].pixels.clone()
+            }
+        })
+        .collect();
+    let extreme = |pixels: &[[usize; 2]], axis: usize, sign: f64| {
+        pixels
+            .iter()
+            .map(|&p| sign * position(g, p)[axis])
+            .fold(f64::INFINITY, f64::min)
+    };
+    let pick = |candidates: &[usize], axis: usize, sign: f64| {
+        *candidates
+            .iter()
+            .min_by(|&&a, &&b| {
+                extreme(&branches[a], axis, sign)
+                    .total_cmp(&extreme(&branches[b], axis, sign))
+                    .then(a.cmp(&b))
+            })
+            .expect("three branches")
+    };
+    let inferior = pick(&[0, 1, 2], 1, 1.0);
+    let rest: Vec<usize> = (0..3).filter(|&b| b != inferior).collect();
+    // Right passage: most negative minimum x; left: most positive maximum x.
+    let lateral_sign = if side == Side::Left { -1.0 } else { 1.0 };
+    let middle = pick(&rest, 0, lateral_sign);
+    let superior = *rest.iter().find(|&&b| b != middle).expect("two remain");
+
+    let mut skel_label: Array2<Option<Passage>> = Array2::from_elem(shape, None);
+    let mut labelled: Vec<([usize; 2], Passage)> = Vec::new();
+    let mut curve_label: Vec<Option<Passage>> = vec![None; graph.curves.len()];
+    for (b, lab) in [
+        (inferior, Passage::Inferior),
+        (middle, Passage::Middle),
+        (superior, Passage::Superior),
+    ] {
+        curve_label[incident[b].0] = Some(lab);
+        for &p in &branches[b] {
+            if skel_label[p].is_none() {
+                skel_label[p] = Some(lab);
+                labelled.push((p, lab));
+            }
+        }
+    }
+
+    // Curve by curve: the unlabelled curve with an end point closest to a
+    // labelled pixel takes that pixel's label.
+    let ends = |c: usize| -> Vec<[usize; 2]> {
+        let px = &graph.curves[c].pixels;
+        if graph.curves[c].start.is_none() {
+            px.clone()
+        } else {
+            vec![px[0], px[px.len() - 1]]
+        }
+    };
+    let mut best: Vec<(f64, Passage)> = vec![(f64::INFINITY, Passage::Common); graph.curves.len()];
+    let update = |best: &mut [(f64, Passage)],
+                  curve_label: &[Option<Passage>],
+                  new: &[([usize; 2], Passage)]| {
+        for c in 0..graph.curves.len() {
+            if curve_label[c].is_some() {
+                continue;
+            }
+            for e in ends(c) {
+                for &(p, lab) in new {
+                    let d = pixel_distance_mm(g, e, p);
+                    if d < best[c].0 || (d == best[c].0 && lab < best[c].1) {
+                        best[c] = (d, lab);
+                    }
+                }
+            }
+        }
+    };
+    update(&mut best, &curve_label, &labelled);
+    loop {
+        let next = (0..graph.curves.len())
+            .filter(|&c| curve_label[c].is_none() && best[c].0.is_finite())
+            .min_by(|&a, &b| {
+                best[a]
+                    .0
+                    .total_cmp(&best[b].0)
+                    .then(best[a].1.cmp(&best[b].1))
+                    .then(a.cmp(&b))
+            });
+        let Some(c) = next else { break };
+        let lab = best[c].1;
+        curve_label[c] = Some(lab);
+        let mut new = Vec::new();
+        for &p in &graph.curves[c].pixels {
+            if skel_label[p].is_none() && pixel_distance_mm(g, p, centre) > r {
+                skel_label[p] = Some(lab);
+                new.push((p, lab));
+            }
+        }
+        labelled.extend_from_slice(&new);
+        update(&mut best, &curve_label, &new);
+    }
+
+    let passage = grow(mask, &labelled);
+    Ok(SideLabels {
+        side,
+        passage,
+        skeleton,
+        graph,
+        main_branch_point: Some(centre),
+        warning: None,
+    })
+}
+
+/// The branch point whose third-largest arm is longest (ties: lowest index).
+fn main_branch_point(graph: &SkeletonGraph) -> Option<usize> {
+    let mut best: Option<(f64, usize)> = None;
+    for (n, node) in graph.nodes_of(NodeKind::Branch) {
+        if node.curves.len() < 3 {
+            continue;
+        }
+        let mut arms: Vec<f64> = node
+            .curves
+            .iter()
+            .map(|&c| arm_length(graph, n, c))
+            .collect();
+        arms.sort_by(|a, b| b.total_cmp(a));
+        let score = arms[2];
+        if best.is_none_or(|(s, _)| score > s) {
+            best = Some((score, n));
+        }
+    }
+    best.map(|(_, n)| n)
+}
+
+/// Total length (mm) of the skeleton reachable from node `n` through curve
+/// `c` without passing `n` again.
+fn arm_length(graph: &SkeletonGraph, n: usize, c: usize) -> f64 {
+    let mut seen_curve = vec![false; graph.curves.len()];
+    let mut seen_node = vec![false; graph.nodes.len()];
+    seen_node[n] = true;
+    seen_curve[c] = true;
+    let mut total = graph.curves[c].length_mm;
+    let mut stack: Vec<usize> = [graph.curves[c].start, graph.curves[c].end]
+        .into_iter()
+        .flatten()
+        .filter(|&m| m != n)
+        .collect();
+    while let Some(m) = stack.pop() {
+        if seen_node[m] {
+            continue;
+        }
+        seen_node[m] = true;
+        for &d in &graph.nodes[m].curves {
+            if seen_curve[d] {
+                continue;
+            }
+            seen_curve[d] = true;
+            total += graph.curves[d].length_mm;
+            for k in [graph.curves[d].start, graph.curves[d].end]
+                .into_iter()
+                .flatten()
+            {
+                if !seen_node[k] {
+                    stack.push(k);
+                }
+            }
+        }
+    }
+    total
+}
+
+#[derive(PartialEq)]
+struct Entry {
+    dist: f64,
+    label: Passage,
+    seq: u64,
+    pixel: [usize; 2],
+}
+impl Eq for Entry {}
+impl Ord for Entry {
+    fn cmp(&self, o: &Self) -> Ordering {
+        self.dist
+            .total_cmp(&o.dist)
+            .then(self.label.cmp(&o.label))
+            .then(self.seq.cmp(&o.seq))
+    }
+}
+impl PartialOrd for Entry {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+
+/// Labels every mask pixel: repeatedly the unlabelled pixel closest to the
+/// labelled set takes the label of its nearest labelled pixel.
+fn grow(mask: &Image<bool>, seeds: &[([usize; 2], Passage)]) -> Array2<Option<Passage>> {
+    let g = &mask.geometry;
+    let shape = mask.data.dim();
+    let mut out: Array2<Option<Passage>> = Array2::from_elem(shape, None);
+    if seeds.is_empty() {
+        return out;
+    }
+    // Offsets within one diagonal step.
+    let step = |di: isize, dj: isize| (g.directions * nalgebra::Vector2::new(di as f64, dj as f64)).norm();
+    let reach = [(1, 0), (0, 1), (1, 1), (1, -1)]
+        .iter()
+        .map(|&(a, b)| step(a, b))
+        .fold(0.0, f64::max);
+    let smallest = g
+        .directions
+        .singular_values()
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    let k = ((reach / smallest).ceil() as isize).max(1);
+    let mut offsets = Vec::new();
+    for dj in -k..=k {
+        for di in -k..=k {
+            let d = step(di, dj);
+            if (di, dj) != (0, 0) && d <= reach * (1.0 + 1e-12) {
+                offsets.push((di, dj, d));
+            }
+        }
+    }
+    let mut heap: BinaryHeap<Reverse<Entry>> = BinaryHeap::new();
+    let mut seq = 0u64;
+    let mut remaining = mask.data.iter().filter(|&&b| b).count();
+    let push_from = |p: [usize; 2],
+                     lab: Passage,
+                     out: &Array2<Option<Passage>>,
+                     heap: &mut BinaryHeap<Reverse<Entry>>,
+                     seq: &mut u64| {
+        for &(di, dj, d) in &offsets {
+            let a = p[0] as isize + di;
+            let b = p[1] as isize + dj;
+            if a < 0 || b < 0 || a as usize >= shape.0 || b as usize >= shape.1 {
+                continue;
+            }
+            let q = [a as usize, b as usize];
+            if mask.data[q] && out[q].is_none() {
+                heap.push(Reverse(Entry {
+                    dist: d,
+                    label: lab,
+                    seq: *seq,
+                    pixel: q,
+                }));
+                *seq += 1;
+            }
+        }
+    };
+    for &(p, lab) in seeds {
+        if mask.data[p] && out[p].is_none() {
+            out[p] = Some(lab);
+            remaining -= 1;
+        }
+    }
+    for &(p, lab) in seeds {
+        push_from(p, lab, &out, &mut heap, &mut seq);
+    }
+    while remaining > 0 {
+        while let Some(Reverse(e)) = heap.pop() {
+            if out[e.pixel].is_some() {
+                continue;
+            }
+            out[e.pixel] = Some(e.label);
+            remaining -= 1;
+            push_from(e.pixel, e.label, &out, &mut heap, &mut seq);
+        }
+        if remaining == 0 {
+            break;
+        }
+        // Mask components without a labelled pixel: the globally closest
+        // (unlabelled, labelled) pair by exhaustive search (only reached when
+        // thinning erased a whole component, e.g. a 2x2 block under
+        // zhang-suen, so the search runs once per such component).
+        let labelled: Vec<([f64; 2], Passage)> = out
+            .indexed_iter()
+            .filter_map(|((i, j), l)| l.map(|l| (position(g, [i, j]), l)))
+            .collect();
+        let mut best: Option<(f64, Passage, [usize; 2])> = None;
+        for ((i, j), &m) in mask.data.indexed_iter() {
+            if !m || out[[i, j]].is_some() {
+                continue;
+            }
+            let q = position(g, [i, j]);
+            for &(p, l) in &labelled {
+                let d = (p[0] - q[0]).hypot(p[1] - q[1]);
+                if best.is_none_or(|b| (d, l) < (b.0, b.1)) {
+                    best = Some((d, l, [i, j]));
+                }
+            }
+        }
+        let (_, lab, p) = best.expect("an unlabelled pixel remains");
+        out[p] = Some(lab);
+        remaining -= 1;
+        push_from(p, lab, &out, &mut heap, &mut seq);
+    }
+    out
+}
