@@ -24,7 +24,7 @@ fn bar() -> Image<bool> {
 }
 
 fn run(args: &[&str]) -> std::process::Output {
-    common::bin().args(args).output().expect("binary runs")
+    common::bin().arg("skeleton").args(args).output().expect("binary runs")
 }
 
 #[test]

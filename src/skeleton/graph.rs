@@ -403,13 +403,20 @@ mod tests {
         let branches: Vec<_> = g.nodes_of(NodeKind::Branch).collect();
         assert_eq!(branches.len(), 1);
         assert_eq!(branches[0].1.curves.len(), 3);
+        // The junction is the cluster (2,0), (3,0), (4,0), (3,1); each curve
+        // runs from a cluster pixel to an end: 2 mm.
+        assert_eq!(branches[0].1.pixels.len(), 4);
+        assert_eq!(branches[0].1.pixel, [3, 1]);
         let mut lengths: Vec<f64> = g.curves.iter().map(|c| c.length_mm).collect();
         lengths.sort_by(f64::total_cmp);
-        assert_eq!(lengths, [3.0, 3.0, 3.0]);
-        // Every skeleton pixel is on a curve.
+        assert_eq!(lengths, [2.0, 2.0, 2.0]);
+        // Every skeleton pixel is on a curve or in the junction.
         for ((i, j), &v) in s.indexed_iter() {
             if v {
-                assert!(g.curves.iter().any(|c| c.pixels.contains(&[i, j])));
+                assert!(
+                    g.curves.iter().any(|c| c.pixels.contains(&[i, j]))
+                        || branches[0].1.pixels.contains(&[i, j])
+                );
             }
         }
     }

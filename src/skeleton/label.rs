@@ -28,6 +28,10 @@
 //! - **Cut**: a branch keeps its pixels farther than `branch_cut_mm` from the
 //!   branch point; a branch with no pixel that far is used uncut. Skeleton
 //!   pixels within the cut radius are labelled by the pixel growth.
+//! - **Left passage**: labelled as the mirror image (x → −x) of a right
+//!   passage and mapped back, which is the paper's "reversed for the left"
+//!   and makes mirror images get exactly mirrored skeletons and labels
+//!   (two-subiteration thinning itself is not mirror-symmetric).
 //! - **Middle / superior**: the middle branch is chosen among the two that are
 //!   not inferior; the remaining one is *superior* (the passage above the
 //!   middle meatus, paper Fig. 14, blue).
@@ -40,9 +44,15 @@
 //!   apart than one diagonal pixel step `d`; each newly labelled pixel pushes
 //!   its unlabelled mask pixels within `d`. A mask component without any
 //!   labelled pixel (possible with `zhang-suen`, which can erase 2×2 blocks)
-//!   is reached by an exhaustive search for the closest pair. Ties in
-//!   distance go to the passage in the order inferior, middle, superior,
-//!   common, which keeps mirror images mirrored.
+//!   is reached by an exhaustive search for the closest pair. On a pixel
+//!   grid nearly every step is a tie (many pixels at one pixel step from the
+//!   labelled set); ties go first-come first-served (the queue is FIFO among
+//!   equal distances), so the labels grow as simultaneous wavefronts through
+//!   the mask, i.e. by geodesic distance inside the airway — this is what
+//!   keeps a thick passage from being claimed across a wall by a thin one.
+//!   The seeds enter the queue in passage order (inferior, middle, superior),
+//!   which decides pixels reached in the same wave and keeps mirror images
+//!   mirrored.
 
 use super::graph::{NodeKind, SkeletonGraph, pixel_distance_mm, prune_spurs};
 use super::{SkeletonError, SkeletonParams, thin};
@@ -269,6 +279,25 @@ pub fn label_passages(
 ) -> Result<SideLabels, SkeletonError> {
     params.validate()?;
     check_geometry(&mask.geometry)?;
+    if side == Side::Left {
+        // The left passage is labelled as the mirror image of a right one
+        // (x -> -x, columns reversed) and mapped back, so that mirror images
+        // get exactly mirrored skeletons and labels.
+        let flipped = mirror_image(mask);
+        let r = label_passages(&flipped, Side::Right, params)?;
+        let n0 = mask.data.dim().0;
+        let flip = |a: &Array2<Option<Passage>>| mirror_array(a);
+        let skeleton = mirror_array(&r.skeleton);
+        let graph = SkeletonGraph::build(skeleton.view(), &mask.geometry);
+        return Ok(SideLabels {
+            side,
+            passage: flip(&r.passage),
+            graph,
+            skeleton,
+            main_branch_point: r.main_branch_point.map(|p| [n0 - 1 - p[0], p[1]]),
+            warning: r.warning.map(|_| LabelWarning::NoBranchPoint { side }),
+        });
+    }
     let g = &mask.geometry;
     let shape = mask.data.dim();
     let raw = thin(mask.data.view(), params.method);
@@ -426,6 +455,26 @@ pub fn label_passages(
     })
 }
 
+fn mirror_array<T: Clone>(a: &Array2<T>) -> Array2<T> {
+    let n0 = a.dim().0;
+    Array2::from_shape_fn(a.dim(), |(i, j)| a[[n0 - 1 - i, j]].clone())
+}
+
+/// The mask with columns reversed and the plane mirrored (x -> -x): pixel
+/// `(i, j)` of the result is pixel `(n0 - 1 - i, j)` of `mask`, at the
+/// mirrored position.
+fn mirror_image(mask: &Image<bool>) -> Image<bool> {
+    let n0 = mask.data.dim().0;
+    let g = &mask.geometry;
+    let m = nalgebra::Matrix2::new(-1.0, 0.0, 0.0, 1.0);
+    let directions = m * g.directions * m;
+    let origin = m * (g.origin + g.directions * nalgebra::Vector2::new((n0 - 1) as f64, 0.0));
+    Image {
+        data: mirror_array(&mask.data),
+        geometry: Geometry2 { directions, origin },
+    }
+}
+
 /// The branch point whose third-largest arm is longest (ties: lowest index).
 fn main_branch_point(graph: &SkeletonGraph) -> Option<usize> {
     let mut best: Option<(f64, usize)> = None;
@@ -494,10 +543,7 @@ struct Entry {
 impl Eq for Entry {}
 impl Ord for Entry {
     fn cmp(&self, o: &Self) -> Ordering {
-        self.dist
-            .total_cmp(&o.dist)
-            .then(self.label.cmp(&o.label))
-            .then(self.seq.cmp(&o.seq))
+        self.dist.total_cmp(&o.dist).then(self.seq.cmp(&o.seq))
     }
 }
 impl PartialOrd for Entry {
@@ -569,7 +615,11 @@ fn grow(mask: &Image<bool>, seeds: &[([usize; 2], Passage)]) -> Array2<Option<Pa
             remaining -= 1;
         }
     }
-    for &(p, lab) in seeds {
+    // Seeds push in passage order, so that among pixels reached at the same
+    // distance in the same wave the earlier passage wins (mirror-invariant).
+    let mut ordered: Vec<([usize; 2], Passage)> = seeds.to_vec();
+    ordered.sort_by_key(|&(_, l)| l);
+    for &(p, lab) in &ordered {
         push_from(p, lab, &out, &mut heap, &mut seq);
     }
     while remaining > 0 {
