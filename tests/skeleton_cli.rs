@@ -24,7 +24,11 @@ fn bar() -> Image<bool> {
 }
 
 fn run(args: &[&str]) -> std::process::Output {
-    common::bin().arg("skeleton").args(args).output().expect("binary runs")
+    common::bin()
+        .arg("skeleton")
+        .args(args)
+        .output()
+        .expect("binary runs")
 }
 
 #[test]
@@ -49,12 +53,22 @@ fn pbm_plain_and_raw_in_plain_out() {
     std::fs::write(&p4_path, p4).unwrap();
     for (input, method) in [(&p1, "skimage"), (&p4_path, "zhang-suen")] {
         let out = dir.path().join(format!("out-{method}.pbm"));
-        let o = run(&[input.to_str().unwrap(), "--out", out.to_str().unwrap(), "--method", method]);
+        let o = run(&[
+            input.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--method",
+            method,
+        ]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let text = std::fs::read_to_string(&out).unwrap();
         assert!(text.starts_with("P1\n12 6\n") && !text.contains('#'));
         let got = pbm::read(&out, &ReadLimits::default()).unwrap();
-        let m = if method == "skimage" { Method::Skimage } else { Method::ZhangSuen };
+        let m = if method == "skimage" {
+            Method::Skimage
+        } else {
+            Method::ZhangSuen
+        };
         assert_eq!(got.data, thin(img.data.view(), m));
     }
 }
@@ -69,7 +83,12 @@ fn png_and_nrrd_round_trip_in_their_own_format() {
     let png_out = dir.path().join("out.png");
     let o = run(&[png_in.to_str().unwrap(), "--out", png_out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(rhinomorph::io::png::read(&png_out, &ReadLimits::default()).unwrap().data, expected);
+    assert_eq!(
+        rhinomorph::io::png::read(&png_out, &ReadLimits::default())
+            .unwrap()
+            .data,
+        expected
+    );
 
     let geometry = Geometry2 {
         directions: nalgebra::Matrix2::new(0.5, 0.0, 0.0, 0.75),
@@ -80,9 +99,18 @@ fn png_and_nrrd_round_trip_in_their_own_format() {
         geometry,
     };
     let nrrd_in = dir.path().join("in.nrrd");
-    rhinomorph::io::nrrd::write(&nrrd_in, &Raster::Image(AnyImage::U16(u16img)), &Default::default()).unwrap();
+    rhinomorph::io::nrrd::write(
+        &nrrd_in,
+        &Raster::Image(AnyImage::U16(u16img)),
+        &Default::default(),
+    )
+    .unwrap();
     let nrrd_out = dir.path().join("out.nrrd");
-    let o = run(&[nrrd_in.to_str().unwrap(), "--out", nrrd_out.to_str().unwrap()]);
+    let o = run(&[
+        nrrd_in.to_str().unwrap(),
+        "--out",
+        nrrd_out.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let back = rhinomorph::io::read_raster(&nrrd_out, &ReadLimits::default())
         .unwrap()
@@ -101,17 +129,34 @@ fn bad_inputs_are_errors_that_name_the_file() {
     let o = run(&[bad.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("bad.pbm") && err.contains("truncated"), "{err}");
+    assert!(
+        err.contains("bad.pbm") && err.contains("truncated"),
+        "{err}"
+    );
     assert!(!out.exists());
 
     let good = dir.path().join("good.pbm");
     pbm::write(&good, &bar()).unwrap();
-    let o = run(&[good.to_str().unwrap(), "--out", dir.path().join("o.png").to_str().unwrap()]);
+    let o = run(&[
+        good.to_str().unwrap(),
+        "--out",
+        dir.path().join("o.png").to_str().unwrap(),
+    ]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("input's format"));
-    let o = run(&[good.to_str().unwrap(), "--out", out.to_str().unwrap(), "--method", "zhang"]);
+    let o = run(&[
+        good.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--method",
+        "zhang",
+    ]);
     assert!(!o.status.success());
-    let o = run(&[dir.path().join("x.tif").to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let o = run(&[
+        dir.path().join("x.tif").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("x.tif"));
 }

@@ -98,7 +98,11 @@ fn assert_matches_drawing(chars: &Array2<char>, labels: &Array2<Option<Passage>>
     let mut wrong = 0;
     for ((i, j), &c) in chars.indexed_iter() {
         let got = labels[[i, j]];
-        assert_eq!(got.is_some(), c != '.', "{what}: pixel ({i},{j}) mask/label mismatch");
+        assert_eq!(
+            got.is_some(),
+            c != '.',
+            "{what}: pixel ({i},{j}) mask/label mismatch"
+        );
         let want = match c {
             'I' => Some(Passage::Inferior),
             'M' => Some(Passage::Middle),
@@ -109,12 +113,20 @@ fn assert_matches_drawing(chars: &Array2<char>, labels: &Array2<Option<Passage>>
             wrong += 1;
         }
     }
-    assert_eq!(wrong, 0, "{what}: {wrong} pixels mislabelled:\n{}", render(labels, None));
+    assert_eq!(
+        wrong,
+        0,
+        "{what}: {wrong} pixels mislabelled:\n{}",
+        render(labels, None)
+    );
 }
 
 /// What the paper warns against: each pixel takes the label of the nearest
 /// labelled skeleton pixel.
-fn nearest_skeleton(mask: &Image<bool>, skeleton_labels: &[([usize; 2], Passage)]) -> Array2<Option<Passage>> {
+fn nearest_skeleton(
+    mask: &Image<bool>,
+    skeleton_labels: &[([usize; 2], Passage)],
+) -> Array2<Option<Passage>> {
     Array2::from_shape_fn(mask.data.dim(), |(i, j)| {
         if !mask.data[[i, j]] {
             return None;
@@ -137,7 +149,10 @@ fn thick_and_thin_branches_close_together() {
     assert!(r.warning.is_none());
     let bp = r.main_branch_point.expect("a main branch point");
     // The junction of the middle meatus with the main passage (rows 8-11, cols 20-25).
-    assert!((20..=25).contains(&bp[0]) && (8..=11).contains(&bp[1]), "{bp:?}");
+    assert!(
+        (20..=25).contains(&bp[0]) && (8..=11).contains(&bp[1]),
+        "{bp:?}"
+    );
     assert_matches_drawing(&chars, &r.passage, "growth");
 
     // Nearest-skeleton labelling gives the top rows of the thick inferior
@@ -153,7 +168,11 @@ fn thick_and_thin_branches_close_together() {
         .indexed_iter()
         .filter(|(p, c)| **c == 'I' && naive[*p] == Some(Passage::Middle))
         .count();
-    assert!(stolen >= 10, "nearest-skeleton mislabels only {stolen} pixels:\n{}", render(&naive, None));
+    assert!(
+        stolen >= 10,
+        "nearest-skeleton mislabels only {stolen} pixels:\n{}",
+        render(&naive, None)
+    );
 }
 
 #[test]
@@ -167,7 +186,11 @@ fn left_mirror_image_gets_mirrored_labels() {
     let (w, h) = right.data.dim();
     for j in 0..h {
         for i in 0..w {
-            assert_eq!(r.passage[[i, j]], l.passage[[w - 1 - i, j]], "pixel ({i},{j})");
+            assert_eq!(
+                r.passage[[i, j]],
+                l.passage[[w - 1 - i, j]],
+                "pixel ({i},{j})"
+            );
         }
     }
     // Both cavities in one slice, split at x = 0.
@@ -221,7 +244,10 @@ fn no_branch_point_falls_back_to_common_with_a_warning() {
     ]);
     let (mask, _) = image(&rows, -10.5);
     let r = label_passages(&mask, Side::Right, &SkeletonParams::default()).unwrap();
-    assert_eq!(r.warning, Some(LabelWarning::NoBranchPoint { side: Side::Right }));
+    assert_eq!(
+        r.warning,
+        Some(LabelWarning::NoBranchPoint { side: Side::Right })
+    );
     for (m, p) in mask.data.iter().zip(r.passage.iter()) {
         assert_eq!(*p, m.then_some(Passage::Common));
     }
@@ -247,7 +273,12 @@ fn nasopharynx_slices_and_cavity_labels_set_the_side() {
         geometry: slice.geometry,
     };
     let s = label_slice(&slice, Some(&cavity), false, &CavityLabels::default(), &p).unwrap();
-    assert!(s.side.iter().zip(slice.data.iter()).all(|(s, m)| *s == m.then_some(Side::Left)));
+    assert!(
+        s.side
+            .iter()
+            .zip(slice.data.iter())
+            .all(|(s, m)| *s == m.then_some(Side::Left))
+    );
     // A label image on another grid is refused.
     let small = Image {
         data: Array2::from_elem((3, 3), 0),

@@ -110,7 +110,12 @@ fn random_image(w: usize, h: usize, seed: u64, density: f64, blobs: bool) -> Arr
                 for di in -1isize..=1 {
                     for dj in -1isize..=1 {
                         let (a, b) = (i as isize + di, j as isize + dj);
-                        if a >= 0 && b >= 0 && (a as usize) < w && (b as usize) < h && prev[[a as usize, b as usize]] {
+                        if a >= 0
+                            && b >= 0
+                            && (a as usize) < w
+                            && (b as usize) < h
+                            && prev[[a as usize, b as usize]]
+                        {
                             k += 1;
                         }
                     }
@@ -123,7 +128,13 @@ fn random_image(w: usize, h: usize, seed: u64, density: f64, blobs: bool) -> Arr
 }
 
 fn image_strategy() -> impl Strategy<Value = Array2<bool>> {
-    (1usize..40, 1usize..40, any::<u64>(), 0.05f64..0.95, any::<bool>())
+    (
+        1usize..40,
+        1usize..40,
+        any::<u64>(),
+        0.05f64..0.95,
+        any::<bool>(),
+    )
         .prop_map(|(w, h, s, d, b)| random_image(w, h, s, d, b))
 }
 
@@ -164,7 +175,11 @@ fn skimage_reproduces_the_horse_skeleton_bit_for_bit() {
     assert_eq!(h.dim(), (400, 328));
     assert_eq!(h.iter().filter(|&&b| b).count(), 43_412);
     let s = thin(h.view(), Method::Skimage);
-    let differ = s.iter().zip(expected.iter()).filter(|(a, b)| a != b).count();
+    let differ = s
+        .iter()
+        .zip(expected.iter())
+        .filter(|(a, b)| a != b)
+        .count();
     assert_eq!(differ, 0, "{differ} pixels differ from scikit-image");
     assert_eq!(s.iter().filter(|&&b| b).count(), 1_197);
 }

@@ -38,7 +38,10 @@ impl Cursor<'_> {
         while self.at < self.b.len() {
             match self.b[self.at] {
                 b'#' => {
-                    while self.at < self.b.len() && self.b[self.at] != b'\n' && self.b[self.at] != b'\r' {
+                    while self.at < self.b.len()
+                        && self.b[self.at] != b'\n'
+                        && self.b[self.at] != b'\r'
+                    {
                         self.at += 1;
                     }
                 }
@@ -158,7 +161,11 @@ pub fn encode(image: &Image<bool>) -> Vec<u8> {
     let mut out = format!("P1\n{w} {h}\n").into_bytes();
     for j in 0..h {
         for chunk in (0..w).collect::<Vec<_>>().chunks(70) {
-            out.extend(chunk.iter().map(|&i| if image.data[[i, j]] { b'1' } else { b'0' }));
+            out.extend(
+                chunk
+                    .iter()
+                    .map(|&i| if image.data[[i, j]] { b'1' } else { b'0' }),
+            );
             out.push(b'\n');
         }
     }
@@ -214,7 +221,12 @@ mod tests {
             max_voxels: 10,
             ..Default::default()
         };
-        assert!(decode(b"P1\n4 4\n", &tiny).unwrap_err().to_string().contains("limit"));
+        assert!(
+            decode(b"P1\n4 4\n", &tiny)
+                .unwrap_err()
+                .to_string()
+                .contains("limit")
+        );
         let err = read("/nonexistent/x.pbm", &l).unwrap_err().to_string();
         assert!(err.contains("/nonexistent/x.pbm"), "{err}");
     }

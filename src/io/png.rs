@@ -54,7 +54,11 @@ pub fn encode(image: &Image<bool>) -> Result<Vec<u8>, Problem> {
         u32::try_from(h).map_err(|_| Problem::Content("image too tall for PNG".into()))?,
     );
     let buf = image::GrayImage::from_fn(w32, h32, |i, j| {
-        image::Luma([if image.data[[i as usize, j as usize]] { 255 } else { 0 }])
+        image::Luma([if image.data[[i as usize, j as usize]] {
+            255
+        } else {
+            0
+        }])
     });
     let mut out = std::io::Cursor::new(Vec::new());
     buf.write_to(&mut out, image::ImageFormat::Png)
@@ -94,7 +98,12 @@ mod tests {
 
     #[test]
     fn bad_bytes_and_limits() {
-        assert!(decode(b"not a png", &ReadLimits::default()).unwrap_err().to_string().contains("PNG"));
+        assert!(
+            decode(b"not a png", &ReadLimits::default())
+                .unwrap_err()
+                .to_string()
+                .contains("PNG")
+        );
         let img = Image::from_file_order([4, 4], vec![false; 16], Geometry2::unit()).unwrap();
         let tiny = ReadLimits {
             max_voxels: 8,

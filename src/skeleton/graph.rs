@@ -97,10 +97,7 @@ fn neighbours(shape: (usize, usize), p: [usize; 2]) -> impl Iterator<Item = [usi
 
 /// Distance in mm between two pixels under a geometry.
 pub fn pixel_distance_mm(g: &Geometry2, a: [usize; 2], b: [usize; 2]) -> f64 {
-    let d = nalgebra::Vector2::new(
-        a[0] as f64 - b[0] as f64,
-        a[1] as f64 - b[1] as f64,
-    );
+    let d = nalgebra::Vector2::new(a[0] as f64 - b[0] as f64, a[1] as f64 - b[1] as f64);
     (g.directions * d).norm()
 }
 
@@ -209,19 +206,19 @@ impl SkeletonGraph {
         let mut curves: Vec<Curve> = Vec::new();
         let mut visited = Array2::from_elem(shape, false);
         let lin = |p: [usize; 2]| p[1] * shape.0 + p[0];
-        for n in 0..nodes.len() {
-            let node_pixels = nodes[n].pixels.clone();
-            if nodes[n].kind == NodeKind::Isolated {
+        for (n, node) in nodes.iter().enumerate() {
+            let node_pixels = &node.pixels;
+            if node.kind == NodeKind::Isolated {
                 curves.push(Curve {
                     pixels: node_pixels.clone(),
                     start: Some(n),
                     end: Some(n),
                     length_mm: 0.0,
-                    component: nodes[n].component,
+                    component: node.component,
                 });
                 continue;
             }
-            for &p in &node_pixels {
+            for &p in node_pixels {
                 for q in neighbours(shape, p) {
                     if !on(q) || node_of[q] == n {
                         continue;
@@ -234,7 +231,7 @@ impl SkeletonGraph {
                                 start: Some(n),
                                 end: Some(node_of[q]),
                                 length_mm: 0.0,
-                                component: nodes[n].component,
+                                component: node.component,
                             });
                         }
                         continue;
@@ -266,7 +263,7 @@ impl SkeletonGraph {
                         start: Some(n),
                         end,
                         length_mm: 0.0,
-                        component: nodes[n].component,
+                        component: node.component,
                     });
                 }
             }
@@ -336,7 +333,8 @@ impl SkeletonGraph {
         let kinds = [curve.start, curve.end].map(|n| n.map(|n| self.nodes[n].kind));
         matches!(
             kinds,
-            [Some(NodeKind::End), Some(NodeKind::Branch)] | [Some(NodeKind::Branch), Some(NodeKind::End)]
+            [Some(NodeKind::End), Some(NodeKind::Branch)]
+                | [Some(NodeKind::Branch), Some(NodeKind::End)]
         )
     }
 }
@@ -391,12 +389,7 @@ mod tests {
 
     #[test]
     fn a_t_junction_has_three_curves() {
-        let s = art(&[
-            "#######",
-            "...#...",
-            "...#...",
-            "...#...",
-        ]);
+        let s = art(&["#######", "...#...", "...#...", "...#..."]);
         let g = SkeletonGraph::build(s.view(), &Geometry2::unit());
         assert_eq!(g.components, 1);
         assert_eq!(g.nodes_of(NodeKind::End).count(), 3);
@@ -423,12 +416,7 @@ mod tests {
 
     #[test]
     fn loops_isolated_points_and_components() {
-        let s = art(&[
-            ".###.....",
-            "#...#..#.",
-            "#...#....",
-            ".###...##",
-        ]);
+        let s = art(&[".###.....", "#...#..#.", "#...#....", ".###...##"]);
         let g = SkeletonGraph::build(s.view(), &Geometry2::unit());
         assert_eq!(g.components, 3);
         let closed: Vec<_> = g.curves.iter().filter(|c| c.start.is_none()).collect();
@@ -472,7 +460,10 @@ mod tests {
         // It went, except the junction pixel next to the bar; the long arms stayed.
         assert!(!p[[5, 4]] && !p[[5, 3]]);
         assert_eq!(p.iter().filter(|&&b| b).count(), 12);
-        assert!(g.nodes_of(NodeKind::Branch).all(|(_, n)| n.curves.len() < 3));
+        assert!(
+            g.nodes_of(NodeKind::Branch)
+                .all(|(_, n)| n.curves.len() < 3)
+        );
         assert_eq!(g.nodes_of(NodeKind::End).count(), 2);
         // A component that is only short curves is kept (never dropped).
         let star = art(&["#.#", ".#.", "#.#"]);

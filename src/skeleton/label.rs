@@ -562,7 +562,8 @@ fn grow(mask: &Image<bool>, seeds: &[([usize; 2], Passage)]) -> Array2<Option<Pa
         return out;
     }
     // Offsets within one diagonal step.
-    let step = |di: isize, dj: isize| (g.directions * nalgebra::Vector2::new(di as f64, dj as f64)).norm();
+    let step =
+        |di: isize, dj: isize| (g.directions * nalgebra::Vector2::new(di as f64, dj as f64)).norm();
     let reach = [(1, 0), (0, 1), (1, 1), (1, -1)]
         .iter()
         .map(|&(a, b)| step(a, b))

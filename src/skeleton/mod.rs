@@ -177,6 +177,11 @@ mod tests {
             prune_spur_mm: f64::NAN,
             ..Default::default()
         };
-        assert!(p.validate().unwrap_err().to_string().contains("prune_spur_mm"));
+        assert!(
+            p.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("prune_spur_mm")
+        );
     }
 }
