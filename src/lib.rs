@@ -21,5 +21,6 @@ pub mod progress;
 pub mod report;
 pub mod runlog;
 pub mod shape;
+pub mod skeleton;
 pub mod slice;
 pub mod volume;

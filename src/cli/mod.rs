@@ -6,6 +6,7 @@ pub mod inspect;
 pub mod phantom;
 pub mod prep;
 pub mod shape;
+pub mod skeleton;
 
 use clap::{Args, Parser, Subcommand};
 
@@ -82,6 +83,8 @@ pub enum Command {
     /// Write a synthetic cohort of nasal airways with ground truth (labels,
     /// passage labels, landmarks, features).
     Phantom(phantom::PhantomArgs),
+    /// Skeleton of one 2-D binary image (PBM, PNG or 2-D NRRD), same format out.
+    Skeleton(skeleton::SkeletonArgs),
 }
 
 /// Runs a parsed command line.
@@ -94,5 +97,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Slice(a) => prep::run_slice(&cli.global, a),
         Command::Shape(a) => shape::run(&cli.global, a),
         Command::Phantom(a) => phantom::run(&cli.global, a),
+        Command::Skeleton(a) => skeleton::run(&cli.global, a),
     }
 }
