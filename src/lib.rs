@@ -14,6 +14,8 @@ pub mod cli;
 pub mod frame;
 pub mod inspect;
 pub mod io;
+pub mod mesh;
 pub mod report;
 pub mod runlog;
+pub mod study;
 pub mod volume;

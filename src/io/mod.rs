@@ -5,7 +5,9 @@
 
 pub mod atomic;
 pub mod error;
+pub mod landmarks;
 pub mod limits;
+pub mod mesh;
 pub mod nifti;
 pub mod nrrd;
 

@@ -19,7 +19,10 @@ pub fn shared(rel: &str) -> Option<PathBuf> {
         return Some(p);
     }
     if std::env::var("CI").is_ok_and(|v| v == "true" || v == "1") {
-        panic!("CI=true but the shared test data {} is missing", p.display());
+        panic!(
+            "CI=true but the shared test data {} is missing",
+            p.display()
+        );
     }
     eprintln!("SKIPPED: shared test data {} is absent", p.display());
     None
