@@ -289,15 +289,20 @@ fn parse_fcsv(text: &str) -> Result<LandmarkSet, Problem> {
     };
     let li = col("label");
     let di = col("defined");
-    let mut rdr = csv::ReaderBuilder::new()
-        .has_headers(false)
-        .comment(Some(b'#'))
-        .flexible(true)
-        .from_reader(text.as_bytes());
     let mut set = LandmarkSet::default();
-    for rec in rdr.records() {
-        let rec = rec.map_err(|e| Problem::Content(format!("CSV: {e}")))?;
-        let line = rec.position().map_or(0, |p| p.line());
+    for (n, text_line) in text.lines().enumerate() {
+        let line = n + 1;
+        if text_line.trim().is_empty() || text_line.trim_start().starts_with('#') {
+            continue;
+        }
+        let rec = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .flexible(true)
+            .from_reader(text_line.as_bytes())
+            .records()
+            .next()
+            .unwrap_or_else(|| Ok(csv::StringRecord::new()))
+            .map_err(|e| Problem::Content(format!("line {line}: CSV: {e}")))?;
         if rec.iter().all(|f| f.trim().is_empty()) {
             continue;
         }
