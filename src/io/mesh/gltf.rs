@@ -35,7 +35,29 @@ const MAX_DEPTH: usize = 64;
 
 /// Parses glTF or GLB bytes; relative buffer URIs are read from `dir`.
 pub(crate) fn parse(bytes: &[u8], dir: &Path, limits: &ReadLimits) -> Result<RawMesh, Problem> {
-    let g = gltf::Gltf::from_slice(bytes).map_err(|e| format(e.to_string()))?;
+    let g = gltf::Gltf::from_slice_without_validation(bytes).map_err(|e| format(e.to_string()))?;
+    // gltf-json 1.4.1's validation indexes the POSITION accessor without a
+    // bounds check (a panic on a bad index: tests/regressions/): check it
+    // first, then validate.
+    let root = g.document.into_json();
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (k, prim) in mesh.primitives.iter().enumerate() {
+            for (semantic, acc) in &prim.attributes {
+                if acc.value() >= root.accessors.len() {
+                    return Err(format(format!(
+                        "meshes[{m}].primitives[{k}].attributes.{semantic:?}: accessor {} does \
+                         not exist ({} accessors)",
+                        acc.value(),
+                        root.accessors.len()
+                    )));
+                }
+            }
+        }
+    }
+    let g = gltf::Gltf {
+        document: gltf::Document::from_json(root).map_err(|e| format(e.to_string()))?,
+        blob: g.blob,
+    };
     let buffers = load_buffers(&g, dir)?;
     let doc = &g.document;
     let mut out = RawMesh {
