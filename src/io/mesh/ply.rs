@@ -92,6 +92,7 @@ fn min_binary_size(e: &ElementDef) -> u64 {
 
 /// Parses PLY bytes (coordinates in file units).
 pub(crate) fn parse(bytes: &[u8], limits: &ReadLimits) -> Result<RawMesh, Problem> {
+    check_header_numbers(bytes)?;
     let mut reader = BufReader::new(Cursor::new(bytes));
     let parser = Parser::<Elem>::new();
     let header = parser
@@ -189,6 +190,32 @@ pub(crate) fn parse(bytes: &[u8], limits: &ReadLimits) -> Result<RawMesh, Proble
         return Err(format("no `vertex` element"));
     }
     Ok(out)
+}
+
+/// ply-rs 0.1.3's header grammar unwraps `u64` parses of the numbers in
+/// `format` and `element` lines (a panic on 20+ digit numbers:
+/// tests/regressions/): check them first.
+fn check_header_numbers(bytes: &[u8]) -> Result<(), Problem> {
+    for (n, line) in bytes.split(|&b| b == b'\n').enumerate() {
+        let t = line.trim_ascii_start();
+        if t.starts_with(b"end_header") {
+            break;
+        }
+        if !(t.starts_with(b"format") || t.starts_with(b"element")) {
+            continue;
+        }
+        for run in t.split(|b| !b.is_ascii_digit()).filter(|r| !r.is_empty()) {
+            let ok = std::str::from_utf8(run).is_ok_and(|s| s.parse::<u64>().is_ok());
+            if !ok {
+                return Err(format(format!(
+                    "header line {}: number `{}` is too large",
+                    n + 1,
+                    String::from_utf8_lossy(run)
+                )));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Bytes left unread in the buffered reader.
