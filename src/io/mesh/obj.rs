@@ -26,7 +26,6 @@ pub(crate) fn parse(bytes: &[u8], limits: &ReadLimits) -> Result<RawMesh, Proble
         single_index: false,
         ignore_points: true,
         ignore_lines: true,
-        ..Default::default()
     };
     let (models, _materials) = tobj::load_obj_buf(&mut Cursor::new(bytes), &options, |_| {
         Err(tobj::LoadError::OpenFileFailed)
