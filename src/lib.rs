@@ -11,18 +11,22 @@
 //! and writes files; every stage takes data in and returns data out.
 
 pub mod align;
+pub mod average;
 pub mod cli;
 pub mod frame;
 pub mod inspect;
 pub mod io;
 pub mod mesh;
 pub mod phantom;
+pub mod pipeline;
 pub mod prep;
 pub mod progress;
+pub mod register;
 pub mod report;
 pub mod runlog;
 pub mod shape;
 pub mod skeleton;
 pub mod slice;
 pub mod study;
+pub mod template;
 pub mod volume;

@@ -313,173 +313,11 @@ impl AlignParams {
     }
 }
 
-/// `[slice]`: the coronal stack.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct SliceParams {
-    /// Distance between coronal slices, mm (normalised frame; the paper is silent).
-    pub spacing_mm: f64,
-    /// Slice pixel size, mm.
-    pub pixel_mm: f64,
-}
-impl Default for SliceParams {
-    fn default() -> Self {
-        Self {
-            spacing_mm: 1.0,
-            pixel_mm: 0.25,
-        }
-    }
-}
-impl SliceParams {
-    /// Checks ranges.
-    pub fn validate(&self) -> Result<(), ParamError> {
-        check(
-            positive(self.spacing_mm),
-            "slice",
-            "spacing_mm",
-            "must be a positive length",
-        )?;
-        check(
-            positive(self.pixel_mm),
-            "slice",
-            "pixel_mm",
-            "must be a positive length",
-        )
-    }
-}
-
-/// Skeletonisation methods accepted by `[skeleton] method`.
-pub const SKELETON_METHODS: &[&str] = &["skimage"];
-
-/// `[skeleton]`: thinning and pruning.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct SkeletonParams {
-    /// Thinning method (`skimage`: Zhang–Suen as scikit-image's `skeletonize`).
-    pub method: String,
-    /// Branches shorter than this are cut, mm (paper: 3 mm).
-    pub branch_cut_mm: f64,
-}
-impl Default for SkeletonParams {
-    fn default() -> Self {
-        Self {
-            method: "skimage".into(),
-            branch_cut_mm: 3.0,
-        }
-    }
-}
-impl SkeletonParams {
-    /// Checks ranges.
-    pub fn validate(&self) -> Result<(), ParamError> {
-        check(
-            SKELETON_METHODS.contains(&self.method.as_str()),
-            "skeleton",
-            "method",
-            &format!("`{}` is not one of {SKELETON_METHODS:?}", self.method),
-        )?;
-        check(
-            self.branch_cut_mm.is_finite() && self.branch_cut_mm >= 0.0,
-            "skeleton",
-            "branch_cut_mm",
-            "must be ≥ 0",
-        )
-    }
-}
-
-/// `[template]`: control points of the template.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct TemplateParams {
-    /// RDP tolerance, mm in the normalised frame (the paper's "ε = 1", units unstated).
-    pub rdp_epsilon_mm: f64,
-    /// Template rebuild iterations (paper step 5).
-    pub iterations: u32,
-}
-impl Default for TemplateParams {
-    fn default() -> Self {
-        Self {
-            rdp_epsilon_mm: 0.5,
-            iterations: 1,
-        }
-    }
-}
-impl TemplateParams {
-    /// Checks ranges.
-    pub fn validate(&self) -> Result<(), ParamError> {
-        check(
-            positive(self.rdp_epsilon_mm),
-            "template",
-            "rdp_epsilon_mm",
-            "must be a positive length",
-        )?;
-        check(
-            self.iterations >= 1,
-            "template",
-            "iterations",
-            "must be ≥ 1",
-        )
-    }
-}
-
-/// `[register]`: TPS-RPM.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct RegisterParams {
-    /// Final λ of the annealing, one registration per value (dimensionless,
-    /// coordinates in mm of the normalised frame). The paper's values were in
-    /// a lost figure; this default spans stiff to loose.
-    pub lambdas: Vec<f64>,
-}
-impl Default for RegisterParams {
-    fn default() -> Self {
-        Self {
-            lambdas: vec![0.1, 1.0, 10.0],
-        }
-    }
-}
-impl RegisterParams {
-    /// Checks ranges.
-    pub fn validate(&self) -> Result<(), ParamError> {
-        check(
-            !self.lambdas.is_empty(),
-            "register",
-            "lambdas",
-            "must hold at least one λ",
-        )?;
-        check(
-            self.lambdas.iter().all(|l| l.is_finite() && *l >= 0.0),
-            "register",
-            "lambdas",
-            "every λ must be a finite number ≥ 0",
-        )
-    }
-}
-
-/// `[average]`: the median masks.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct AverageParams {
-    /// A pixel is in the average when at least this fraction of subjects cover it (paper: n/2).
-    pub median_fraction: f64,
-}
-impl Default for AverageParams {
-    fn default() -> Self {
-        Self {
-            median_fraction: 0.5,
-        }
-    }
-}
-impl AverageParams {
-    /// Checks ranges.
-    pub fn validate(&self) -> Result<(), ParamError> {
-        check(
-            self.median_fraction > 0.0 && self.median_fraction <= 1.0,
-            "average",
-            "median_fraction",
-            "must be in (0, 1]",
-        )
-    }
-}
+pub use crate::average::AverageParams;
+pub use crate::register::RegisterParams;
+pub use crate::skeleton::SkeletonParams;
+pub use crate::slice::SliceParams;
+pub use crate::template::TemplateParams;
 
 /// Compatibility modes of the shape statistics.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -554,8 +392,30 @@ impl StageParams {
     pub fn validate(&self) -> Result<(), ParamError> {
         self.prep.validate()?;
         self.align.validate()?;
-        self.slice.validate()?;
-        self.skeleton.validate()?;
+        self.slice.validate().map_err(|e| match e {
+            crate::slice::SliceError::Param { field, message } => ParamError {
+                section: "slice",
+                field,
+                message,
+            },
+            other => ParamError {
+                section: "slice",
+                field: "",
+                message: other.to_string(),
+            },
+        })?;
+        self.skeleton.validate().map_err(|e| match e {
+            crate::skeleton::SkeletonError::InvalidParam { field, message } => ParamError {
+                section: "skeleton",
+                field,
+                message,
+            },
+            other => ParamError {
+                section: "skeleton",
+                field: "",
+                message: other.to_string(),
+            },
+        })?;
         self.template.validate()?;
         self.register.validate()?;
         self.average.validate()?;
@@ -1112,6 +972,7 @@ mod tests {
         assert_eq!(p.average.median_fraction, 0.5);
         let bad = AverageParams {
             median_fraction: 0.0,
+            ..Default::default()
         };
         assert_eq!(bad.validate().unwrap_err().field, "median_fraction");
     }

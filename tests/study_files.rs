@@ -105,7 +105,10 @@ fn a_full_study_file_parses() {
     );
     assert_eq!(s.params.register.lambdas, vec![0.5, 5.0]);
     assert_eq!(s.params.align.ams_choana_mm, 60.0);
-    assert_eq!(s.params.skeleton.method, "skimage");
+    assert_eq!(
+        s.params.skeleton.method,
+        rhinomorph::skeleton::Method::Skimage
+    );
     assert_eq!(s.params.shape.formula.as_deref(), Some("shape ~ group"));
 }
 

@@ -1,6 +1,7 @@
 //! The command line: argument structs (clap) and the function behind each
 //! subcommand. `src/main.rs` only parses, sets up logging and dispatches here.
 
+pub mod average;
 pub mod demo;
 pub mod inspect;
 pub mod phantom;
@@ -85,6 +86,9 @@ pub enum Command {
     Phantom(phantom::PhantomArgs),
     /// Skeleton of one 2-D binary image (PBM, PNG or 2-D NRRD), same format out.
     Skeleton(skeleton::SkeletonArgs),
+    /// The deformable-template average of a study: template, TPS-RPM
+    /// registrations, median mask, frequency atlas, overlap vs λ.
+    Average(average::AverageArgs),
 }
 
 /// Runs a parsed command line.
@@ -98,5 +102,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Shape(a) => shape::run(&cli.global, a),
         Command::Phantom(a) => phantom::run(&cli.global, a),
         Command::Skeleton(a) => skeleton::run(&cli.global, a),
+        Command::Average(a) => average::run(&cli.global, a),
     }
 }

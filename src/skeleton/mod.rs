@@ -24,6 +24,7 @@
 
 pub mod graph;
 pub mod label;
+pub mod stack;
 pub mod thin;
 
 use serde::{Deserialize, Serialize};

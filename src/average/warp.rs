@@ -1,0 +1,291 @@
+//! Backward warping of a slice image by a spline, and small image helpers.
+
+use crate::register::Tps2;
+use ndarray::{Array2, ArrayView2};
+
+/// A fixed pixel grid of coronal slices: pixel `(ix, iz)` at
+/// `(x0 + ix·pixel, z0 + iz·pixel)` mm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Grid {
+    /// x of the first pixel centre, mm.
+    pub x0_mm: f64,
+    /// z of the first pixel centre, mm.
+    pub z0_mm: f64,
+    /// Pixel size, mm.
+    pub pixel_mm: f64,
+    /// Pixels along x.
+    pub nx: usize,
+    /// Pixels along z.
+    pub nz: usize,
+}
+
+impl Grid {
+    /// Position of pixel `(ix, iz)`, mm.
+    pub fn position(&self, ix: f64, iz: f64) -> [f64; 2] {
+        [
+            self.x0_mm + ix * self.pixel_mm,
+            self.z0_mm + iz * self.pixel_mm,
+        ]
+    }
+}
+
+/// One subject slice to warp: classes `[[ix, iz]]` on `grid`.
+#[derive(Debug, Clone, Copy)]
+pub struct SliceImage<'a> {
+    /// Classes (0 background).
+    pub classes: ArrayView2<'a, u8>,
+    /// Its grid.
+    pub grid: Grid,
+}
+
+/// Bilinear class sampling at a position in mm: airway when the summed
+/// weight of non-zero classes is ≥ 0.5, then the class of largest weight.
+pub fn sample(img: &SliceImage<'_>, p: [f64; 2]) -> u8 {
+    let g = img.grid;
+    let fx = (p[0] - g.x0_mm) / g.pixel_mm;
+    let fz = (p[1] - g.z0_mm) / g.pixel_mm;
+    if !(fx > -1.0 && fz > -1.0 && fx < g.nx as f64 && fz < g.nz as f64) {
+        return 0;
+    }
+    let (bx, bz) = (fx.floor(), fz.floor());
+    let (tx, tz) = (fx - bx, fz - bz);
+    let mut w = [0.0f64; 5];
+    for (dx, wx) in [(0, 1.0 - tx), (1, tx)] {
+        for (dz, wz) in [(0, 1.0 - tz), (1, tz)] {
+            let (ix, iz) = (bx as i64 + dx, bz as i64 + dz);
+            if ix < 0 || iz < 0 || ix >= g.nx as i64 || iz >= g.nz as i64 {
+                continue;
+            }
+            let c = img.classes[[ix as usize, iz as usize]].min(4) as usize;
+            w[c] += wx * wz;
+        }
+    }
+    if w[1] + w[2] + w[3] + w[4] < 0.5 {
+        return 0;
+    }
+    let mut best = 1;
+    for c in 2..5 {
+        if w[c] > w[best] {
+            best = c;
+        }
+    }
+    best as u8
+}
+
+/// Warps `img` onto `out`: output pixel `p` takes the class sampled at
+/// `map(p)`. The map is evaluated every `step` pixels (and at the last row
+/// and column) and bilinearly interpolated in between.
+pub fn warp_classes(img: &SliceImage<'_>, out: &Grid, map: &Tps2, step: usize) -> Array2<u8> {
+    let step = step.max(1);
+    let nodes = |n: usize| -> Vec<usize> {
+        let mut v: Vec<usize> = (0..n).step_by(step).collect();
+        if *v.last().unwrap_or(&0) != n - 1 {
+            v.push(n - 1);
+        }
+        v
+    };
+    let (xs, zs) = (nodes(out.nx), nodes(out.nz));
+    let coarse = Array2::from_shape_fn((xs.len(), zs.len()), |(a, b)| {
+        map.apply(out.position(xs[a] as f64, zs[b] as f64))
+    });
+    let mut res = Array2::<u8>::zeros((out.nx, out.nz));
+    let mut ax = 0;
+    for ix in 0..out.nx {
+        while ax + 1 < xs.len() - 1 && xs[ax + 1] <= ix {
+            ax += 1;
+        }
+        let (x0, x1) = (xs[ax], xs[(ax + 1).min(xs.len() - 1)]);
+        let tx = if x1 > x0 {
+            (ix - x0) as f64 / (x1 - x0) as f64
+        } else {
+            0.0
+        };
+        let mut bz = 0;
+        for iz in 0..out.nz {
+            while bz + 1 < zs.len() - 1 && zs[bz + 1] <= iz {
+                bz += 1;
+            }
+            let (z0, z1) = (zs[bz], zs[(bz + 1).min(zs.len() - 1)]);
+            let tz = if z1 > z0 {
+                (iz - z0) as f64 / (z1 - z0) as f64
+            } else {
+                0.0
+            };
+            let b1 = (bz + 1).min(zs.len() - 1);
+            let a1 = (ax + 1).min(xs.len() - 1);
+            let q = |d: usize| {
+                (1.0 - tx) * (1.0 - tz) * coarse[[ax, bz]][d]
+                    + tx * (1.0 - tz) * coarse[[a1, bz]][d]
+                    + (1.0 - tx) * tz * coarse[[ax, b1]][d]
+                    + tx * tz * coarse[[a1, b1]][d]
+            };
+            res[[ix, iz]] = sample(img, [q(0), q(1)]);
+        }
+    }
+    res
+}
+
+/// Least-squares rigid map (rotation, translation) from `from` to `to`:
+/// `(R as rows, t)` with `to ≈ R from + t`; `None` for fewer than two points.
+pub fn rigid(from: &[[f64; 2]], to: &[[f64; 2]]) -> Option<([[f64; 2]; 2], [f64; 2])> {
+    if from.len() < 2 || from.len() != to.len() {
+        return None;
+    }
+    let n = from.len() as f64;
+    let mean = |p: &[[f64; 2]]| {
+        let s = p.iter().fold([0.0, 0.0], |s, q| [s[0] + q[0], s[1] + q[1]]);
+        [s[0] / n, s[1] / n]
+    };
+    let (cf, ct) = (mean(from), mean(to));
+    let (mut a, mut b) = (0.0, 0.0);
+    for (f, t) in from.iter().zip(to) {
+        let (fx, fz) = (f[0] - cf[0], f[1] - cf[1]);
+        let (tx, tz) = (t[0] - ct[0], t[1] - ct[1]);
+        a += fx * tx + fz * tz;
+        b += fx * tz - fz * tx;
+    }
+    let ang = b.atan2(a);
+    let (c, s) = (ang.cos(), ang.sin());
+    let r = [[c, -s], [s, c]];
+    let t = [
+        ct[0] - (c * cf[0] - s * cf[1]),
+        ct[1] - (s * cf[0] + c * cf[1]),
+    ];
+    Some((r, t))
+}
+
+/// Separable Gaussian filter of σ `sigma_px` pixels (kernel radius 3σ, zero outside).
+pub fn gaussian(img: &Array2<f32>, sigma_px: f64) -> Array2<f32> {
+    let r = (3.0 * sigma_px).ceil() as i64;
+    let k: Vec<f64> = (-r..=r)
+        .map(|d| (-(d * d) as f64 / (2.0 * sigma_px * sigma_px)).exp())
+        .collect();
+    let ks: f64 = k.iter().sum();
+    let (nx, nz) = img.dim();
+    let pass = |src: &Array2<f32>, along_x: bool| {
+        Array2::from_shape_fn((nx, nz), |(i, j)| {
+            let mut acc = 0.0;
+            for (o, w) in k.iter().enumerate() {
+                let d = o as i64 - r;
+                let (a, b) = if along_x {
+                    (i as i64 + d, j as i64)
+                } else {
+                    (i as i64, j as i64 + d)
+                };
+                if a >= 0 && b >= 0 && (a as usize) < nx && (b as usize) < nz {
+                    acc += w * src[[a as usize, b as usize]] as f64;
+                }
+            }
+            (acc / ks) as f32
+        })
+    };
+    pass(&pass(img, true), false)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn grid(n: usize) -> Grid {
+        Grid {
+            x0_mm: -(n as f64 - 1.0) / 8.0,
+            z0_mm: -(n as f64 - 1.0) / 8.0,
+            pixel_mm: 0.25,
+            nx: n,
+            nz: n,
+        }
+    }
+
+    #[test]
+    fn identity_warp_reproduces_the_image() {
+        let g = grid(41);
+        let img = Array2::from_shape_fn((41, 41), |(i, j)| {
+            if (i * 7 + j * 3) % 5 == 0 {
+                (i % 4 + 1) as u8
+            } else {
+                0
+            }
+        });
+        let s = SliceImage {
+            classes: img.view(),
+            grid: g,
+        };
+        let id = Tps2::affine([0.0, 0.0], [[1.0, 0.0], [0.0, 1.0]]);
+        assert_eq!(warp_classes(&s, &g, &id, 4), img);
+    }
+
+    #[test]
+    fn translation_by_whole_pixels_shifts_the_image() {
+        let g = grid(41);
+        let img = Array2::from_shape_fn((41, 41), |(i, j)| {
+            u8::from((10..20).contains(&i) && (5..30).contains(&j))
+        });
+        let s = SliceImage {
+            classes: img.view(),
+            grid: g,
+        };
+        // Backward map p ↦ p + (0.5 mm, 0): output = input shifted by −2 px in x.
+        let t = Tps2::affine([0.5, 0.0], [[1.0, 0.0], [0.0, 1.0]]);
+        let w = warp_classes(&s, &g, &t, 4);
+        for i in 0..39 {
+            for j in 0..41 {
+                assert_eq!(w[[i, j]], img[[i + 2, j]], "at {i},{j}");
+            }
+        }
+    }
+
+    #[test]
+    fn coarse_lattice_matches_exact_evaluation_of_a_smooth_spline() {
+        // A spline through displaced control points; compare the coarse
+        // (step 4) and exact (step 1) warps of a disc.
+        let src = vec![
+            [-4.0, -4.0],
+            [4.0, -4.0],
+            [4.0, 4.0],
+            [-4.0, 4.0],
+            [0.0, 0.0],
+            [2.0, -1.0],
+        ];
+        let dst = vec![
+            [-4.3, -3.8],
+            [4.2, -4.1],
+            [3.7, 4.4],
+            [-4.1, 3.9],
+            [0.4, -0.3],
+            [2.1, -1.5],
+        ];
+        let map = Tps2::fit(&src, &dst, 0.0).unwrap();
+        let g = grid(61);
+        let img = Array2::from_shape_fn((61, 61), |(i, j)| {
+            let p = g.position(i as f64, j as f64);
+            u8::from(p[0] * p[0] + p[1] * p[1] < 36.0)
+        });
+        let s = SliceImage {
+            classes: img.view(),
+            grid: g,
+        };
+        let exact = warp_classes(&s, &g, &map, 1);
+        let coarse = warp_classes(&s, &g, &map, 4);
+        let differ = exact
+            .iter()
+            .zip(coarse.iter())
+            .filter(|(a, b)| a != b)
+            .count();
+        let area = exact.iter().filter(|c| **c > 0).count();
+        assert!(area > 1000);
+        assert!(differ * 200 < area, "{differ} of {area} pixels differ");
+    }
+
+    #[test]
+    fn rigid_fit_recovers_a_rotation() {
+        let from = vec![[0.0, 0.0], [3.0, 0.0], [0.0, 2.0], [1.0, 1.0]];
+        let (c, s) = (0.3f64.cos(), 0.3f64.sin());
+        let to: Vec<_> = from
+            .iter()
+            .map(|p| [c * p[0] - s * p[1] + 1.0, s * p[0] + c * p[1] - 2.0])
+            .collect();
+        let (r, t) = rigid(&from, &to).unwrap();
+        assert!((r[0][0] - c).abs() < 1e-12 && (r[1][0] - s).abs() < 1e-12);
+        assert!((t[0] - 1.0).abs() < 1e-12 && (t[1] + 2.0).abs() < 1e-12);
+    }
+}

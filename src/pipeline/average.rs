@@ -1,0 +1,542 @@
+//! The study-level average (paper, *Matching procedure*, steps 1–5):
+//! per-subject stacks and labelled skeletons, the medoid symmetric template,
+//! TPS-RPM registrations for the study's λ and for the overlap study (every
+//! λ of `register.lambdas`, `rigid`, `none`), mean control points, warped
+//! coverage counts, the median mask and the frequency atlas.
+//!
+//! Output (under `out/`, the output contract of ARCHITECTURE.md):
+//! `stacks/average.nrrd`, `stacks/frequency.nrrd`, `stacks/template.nrrd`,
+//! `stacks/subjects/<id>.nrrd` (each subject's slice stack, kept for
+//! inspection and for the warping passes), `tables/overlap.csv`,
+//! `tables/registration.csv`, `tables/template_control_points.csv`,
+//! `tables/control_points.csv` (each subject's registered control points at
+//! the study's λ), `figures/overlap`, `figures/average_sheet`,
+//! `figures/frequency_sheet`.
+
+use super::prepare::{Input, Prepared, prepare, read_stack, write_stack};
+use crate::average::run::{Pass, add_subject, register_all, stack_grid};
+use crate::average::{AverageParams, Coverage};
+use crate::io::ReadLimits;
+use crate::register::{Deformation, RegisterParams};
+use crate::report::overlap_figure::{OverlapCurve, OverlapFigure};
+use crate::report::table::Table;
+use crate::skeleton::SkeletonParams;
+use crate::skeleton::stack::{SliceSkeleton, slice_geometry};
+use crate::slice::{SliceParams, SliceStack};
+use crate::template::{
+    TemplateParams, TemplateSlice, check_symmetric_grid, medoid, skeleton_points, symmetrise,
+};
+use anyhow::Context;
+use ndarray::{Array3, Axis};
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+
+/// What the average needs of a study.
+#[derive(Debug, Clone)]
+pub struct AverageStudy {
+    /// Subject ids and input files.
+    pub subjects: Vec<(String, PathBuf)>,
+    /// Input kind.
+    pub input: Input,
+    /// Slicing.
+    pub slice: SliceParams,
+    /// Skeletons and passage labels.
+    pub skeleton: SkeletonParams,
+    /// Template.
+    pub template: TemplateParams,
+    /// Registration.
+    pub register: RegisterParams,
+    /// Average.
+    pub average: AverageParams,
+    /// Output folder.
+    pub out: PathBuf,
+    /// Read limits.
+    pub limits: ReadLimits,
+}
+
+/// A subject that could not be used, and why.
+#[derive(Debug, Clone)]
+pub struct Failed {
+    /// Subject id.
+    pub id: String,
+    /// Reason (the error chain).
+    pub reason: String,
+}
+
+/// What the average produced.
+pub struct AverageOutcome {
+    /// Subjects used, in study order.
+    pub prepared: Vec<Prepared>,
+    /// Subjects that failed.
+    pub failed: Vec<Failed>,
+    /// Id of the template's subject (the medoid).
+    pub template_subject: String,
+    /// The final template.
+    pub template: Vec<TemplateSlice>,
+    /// The registrations at the study's λ (final template).
+    pub main: Pass,
+    /// Coverage at the study's λ (final template).
+    pub coverage: Coverage,
+    /// Overlap rows: (lambda label, y_mm, jaccard, dice, n).
+    pub overlap: Vec<(String, f64, Option<(f64, f64)>, u32)>,
+    /// Mean true AMS–choana distance of the subjects used, mm.
+    pub mean_ams_choana_mm: f64,
+    /// Warnings (subject / slice named).
+    pub warnings: Vec<String>,
+}
+
+fn progress(n: usize, what: &str) -> indicatif::ProgressBar {
+    crate::progress::bar(n as u64, what)
+}
+
+/// Runs the per-subject stages for every subject (in parallel); failures
+/// are collected, never fatal.
+pub fn prepare_all(study: &AverageStudy, cache: &Path) -> (Vec<Prepared>, Vec<Failed>) {
+    let pb = progress(
+        study.subjects.len(),
+        "subjects: mask, landmarks, slices, skeletons",
+    );
+    let results: Vec<Result<Prepared, Failed>> = study
+        .subjects
+        .par_iter()
+        .map(|(id, path)| {
+            let r = prepare(
+                id,
+                path,
+                study.input,
+                &study.slice,
+                &study.skeleton,
+                cache,
+                &study.limits,
+            )
+            .map_err(|e| Failed {
+                id: id.clone(),
+                reason: format!("{e:#}"),
+            });
+            pb.inc(1);
+            r
+        })
+        .collect();
+    pb.finish_and_clear();
+    let mut ok = Vec::new();
+    let mut failed = Vec::new();
+    for r in results {
+        match r {
+            Ok(p) => ok.push(p),
+            Err(f) => failed.push(f),
+        }
+    }
+    (ok, failed)
+}
+
+/// Builds the template slices from a stack: each slice made symmetric,
+/// skeletonised, labelled, and given control points.
+pub fn template_from_stack(
+    stack: &SliceStack,
+    study: &AverageStudy,
+) -> anyhow::Result<Vec<TemplateSlice>> {
+    let (nx, _, _) = stack.classes.dim();
+    check_symmetric_grid(stack.origin_mm[0], stack.pixel_mm, nx)?;
+    let g = slice_geometry(stack);
+    let slices: Vec<TemplateSlice> = (0..stack.len())
+        .into_par_iter()
+        .map(|i| {
+            let sym = symmetrise(
+                stack.classes.index_axis(Axis(1), i),
+                study.template.mirror_side,
+            );
+            TemplateSlice::build(
+                sym,
+                &g,
+                stack.y_mm(i),
+                &study.skeleton,
+                &study.template,
+                study.register.point_spacing_mm,
+            )
+        })
+        .collect::<Result<_, _>>()?;
+    // Drop empty slices at the ends (the medoid's stack extent).
+    Ok(slices
+        .into_iter()
+        .filter(|s| s.skeleton.airway_pixels > 0)
+        .collect())
+}
+
+fn template_stack(template: &[TemplateSlice], like: &SliceStack) -> SliceStack {
+    let (nx, _, nz) = like.classes.dim();
+    let mut c = Array3::<u8>::zeros((nx, template.len(), nz));
+    for (j, t) in template.iter().enumerate() {
+        c.index_axis_mut(Axis(1), j).assign(&t.classes);
+    }
+    SliceStack {
+        classes: c,
+        origin_mm: [
+            like.origin_mm[0],
+            template.first().map_or(0.0, |t| t.y_mm),
+            like.origin_mm[2],
+        ],
+        pixel_mm: like.pixel_mm,
+        spacing_mm: like.spacing_mm,
+        clipped_voxels: 0,
+    }
+}
+
+/// One pass: registrations of every subject for one deformation, then the
+/// coverage counts, reading one subject stack at a time.
+fn run_pass(
+    template: &[TemplateSlice],
+    prepared: &[Prepared],
+    study: &AverageStudy,
+    deformation: Deformation,
+    spacing: f64,
+    grid: crate::average::warp::Grid,
+) -> anyhow::Result<(Pass, Coverage)> {
+    let sk: Vec<&[SliceSkeleton]> = prepared.iter().map(|p| p.skeleton.as_slice()).collect();
+    let pass = register_all(template, &sk, spacing, deformation, &study.register);
+    let mut cov = Coverage::new(grid, template.iter().map(|t| t.y_mm).collect());
+    for (k, p) in prepared.iter().enumerate() {
+        let stack = read_stack(&p.stack_path)?;
+        add_subject(
+            &mut cov,
+            &stack,
+            &pass.regs[k],
+            &pass.means,
+            deformation,
+            study.average.warp_grid_px,
+        );
+    }
+    Ok((pass, cov))
+}
+
+/// Runs the average of a study and writes its outputs under `study.out`.
+pub fn run(study: &AverageStudy) -> anyhow::Result<AverageOutcome> {
+    study.template.validate()?;
+    study.register.validate()?;
+    study.average.validate()?;
+    let cache = study.out.join("stacks").join("subjects");
+    std::fs::create_dir_all(&cache).with_context(|| format!("creating {}", cache.display()))?;
+    let (prepared, failed) = prepare_all(study, &cache);
+    for f in &failed {
+        tracing::warn!("{}: left out of the average: {}", f.id, f.reason);
+    }
+    anyhow::ensure!(
+        prepared.len() >= 2,
+        "the average needs at least two subjects that complete the per-subject stages; {} did{}",
+        prepared.len(),
+        failed
+            .first()
+            .map(|f| format!(" (first failure: {}: {})", f.id, f.reason))
+            .unwrap_or_default()
+    );
+    let spacing = study.slice.spacing_mm;
+    let pts: Vec<_> = prepared
+        .iter()
+        .map(|p| skeleton_points(&p.skeleton, spacing, study.register.point_spacing_mm))
+        .collect();
+    let (m, _) = medoid(&pts, study.template.missing_slice_penalty_mm)?;
+    let template_subject = prepared[m].id.clone();
+    let medoid_stack = read_stack(&prepared[m].stack_path)?;
+    let mut template = template_from_stack(&medoid_stack, study)?;
+    let grid = stack_grid(&medoid_stack);
+    let mut warnings = Vec::new();
+    {
+        let k: Vec<usize> = template.iter().map(|t| t.control.len()).collect();
+        let n: Vec<usize> = template.iter().map(|t| t.points.points.len()).collect();
+        tracing::info!(
+            "template {}: {} slices, control points per slice max {} mean {:.1}, template points max {} mean {:.1}",
+            template_subject,
+            template.len(),
+            k.iter().max().unwrap_or(&0),
+            k.iter().sum::<usize>() as f64 / k.len().max(1) as f64,
+            n.iter().max().unwrap_or(&0),
+            n.iter().sum::<usize>() as f64 / n.len().max(1) as f64
+        );
+    }
+
+    // The overlap study: every λ, rigid and none (first template).
+    let mut deformations: Vec<Deformation> = study
+        .register
+        .lambdas
+        .iter()
+        .map(|&lambda| Deformation::Tps { lambda })
+        .collect();
+    let main_def = Deformation::Tps {
+        lambda: study.register.lambda,
+    };
+    if !deformations.contains(&main_def) {
+        deformations.push(main_def);
+    }
+    deformations.push(Deformation::Rigid);
+    deformations.push(Deformation::None);
+    let pb = progress(deformations.len(), "average: register and warp per λ");
+    let mut overlap = Vec::new();
+    let mut main = None;
+    for d in deformations {
+        let t0 = std::time::Instant::now();
+        let (pass, cov) = run_pass(&template, &prepared, study, d, spacing, grid)?;
+        tracing::info!(
+            "pass {}: {:.1} s, {} iterations in all",
+            d.label(),
+            t0.elapsed().as_secs_f64(),
+            pass.regs
+                .iter()
+                .flatten()
+                .flatten()
+                .map(|r| r.iterations)
+                .sum::<usize>()
+        );
+        for j in 0..cov.y_mm.len() {
+            overlap.push((d.label(), cov.y_mm[j], cov.overlap(j), cov.subjects[j]));
+        }
+        if d == main_def {
+            main = Some((pass, cov));
+        }
+        pb.inc(1);
+    }
+    pb.finish_and_clear();
+    let (mut main, mut coverage) = main.expect("the main λ is in the list");
+    // Paper step 5: the median mask's skeleton becomes the next template.
+    for it in 1..study.template.iterations {
+        let median = coverage.median(study.average.median_fraction, study.average.filter_sigma_mm);
+        let mut st = template_stack(&template, &medoid_stack);
+        st.classes = median;
+        template = template_from_stack(&st, study)
+            .with_context(|| format!("template iteration {}", it + 1))?;
+        let (p, c) = run_pass(&template, &prepared, study, main_def, spacing, grid)?;
+        main = p;
+        coverage = c;
+    }
+    for (k, p) in prepared.iter().enumerate() {
+        for (j, r) in main.regs[k].iter().enumerate() {
+            match r {
+                None => {}
+                Some(r) if r.failure.is_some() => warnings.push(format!(
+                    "{} slice y = {} mm: {}",
+                    p.id,
+                    template[j].y_mm,
+                    r.failure.as_deref().unwrap_or_default()
+                )),
+                Some(_) => {}
+            }
+        }
+        let missing = main.regs[k].iter().filter(|r| r.is_none()).count();
+        if missing * 4 > template.len() {
+            warnings.push(format!(
+                "{}: has no slice at {missing} of the template's {} positions",
+                p.id,
+                template.len()
+            ));
+        }
+    }
+    let mean_ams_choana_mm =
+        prepared.iter().map(|p| p.ams_choana_mm).sum::<f64>() / prepared.len() as f64;
+    let outcome = AverageOutcome {
+        prepared,
+        failed,
+        template_subject,
+        template,
+        main,
+        coverage,
+        overlap,
+        mean_ams_choana_mm,
+        warnings,
+    };
+    write_outputs(&outcome, study, &medoid_stack)?;
+    Ok(outcome)
+}
+
+fn write_outputs(
+    o: &AverageOutcome,
+    study: &AverageStudy,
+    like: &SliceStack,
+) -> anyhow::Result<()> {
+    let stacks = study.out.join("stacks");
+    let tables = study.out.join("tables");
+    let figures = study.out.join("figures");
+    std::fs::create_dir_all(&figures).with_context(|| format!("creating {}", figures.display()))?;
+    // Stacks.
+    let mut avg = template_stack(&o.template, like);
+    avg.classes = o
+        .coverage
+        .median(study.average.median_fraction, study.average.filter_sigma_mm);
+    write_stack(&stacks.join("average.nrrd"), &avg, o.mean_ams_choana_mm)?;
+    let tmpl = template_stack(&o.template, like);
+    write_stack(&stacks.join("template.nrrd"), &tmpl, o.mean_ams_choana_mm)?;
+    let freq = o.coverage.frequency(0.0);
+    let fvol = crate::volume::Volume {
+        data: freq,
+        geometry: avg.to_volume().geometry,
+    };
+    crate::io::nrrd::write(
+        stacks.join("frequency.nrrd"),
+        &crate::volume::Raster::Volume(crate::volume::AnyVolume::F32(fvol)),
+        &Default::default(),
+    )?;
+    // Tables.
+    overlap_table(&o.overlap).write(&tables)?;
+    registration_table(o, study).write(&tables)?;
+    template_points_table(&o.template).write(&tables)?;
+    control_points_table(o).write(&tables)?;
+    // Figures.
+    let mut curves: Vec<OverlapCurve> = Vec::new();
+    for (label, y, ov, _) in &o.overlap {
+        let Some((jac, dice)) = ov else { continue };
+        let name = match label.as_str() {
+            "rigid" | "none" => label.clone(),
+            l => format!("λ = {l}"),
+        };
+        match curves.iter_mut().find(|c| c.label == name) {
+            Some(c) => c.points.push((*y, *jac, *dice)),
+            None => curves.push(OverlapCurve {
+                label: name,
+                points: vec![(*y, *jac, *dice)],
+            }),
+        }
+    }
+    crate::report::plot::save_svg_png(
+        &figures.join("overlap"),
+        &OverlapFigure {
+            title: format!(
+                "Overlap of the {} warped subjects vs stiffness λ (paper Fig. 16)",
+                o.prepared.len()
+            ),
+            curves,
+        },
+    )?;
+    crate::report::plot::save_svg_png(
+        &figures.join("average_sheet"),
+        &crate::report::stack_sheet::StackSheet {
+            stack: &avg,
+            step: 5,
+            title: format!(
+                "Average geometry (median mask of {} subjects, λ = {}), every 5th cross-section",
+                o.prepared.len(),
+                study.register.lambda
+            ),
+            columns: 8,
+        },
+    )?;
+    crate::report::plot::save_svg_png(
+        &figures.join("template_sheet"),
+        &crate::report::stack_sheet::StackSheet {
+            stack: &tmpl,
+            step: 5,
+            title: format!(
+                "Template (symmetric medoid {}), every 5th cross-section",
+                o.template_subject
+            ),
+            columns: 8,
+        },
+    )?;
+    Ok(())
+}
+
+fn overlap_table(rows: &[(String, f64, Option<(f64, f64)>, u32)]) -> Table {
+    Table::new("overlap")
+        .with(
+            "lambda",
+            rows.iter().map(|r| r.0.clone()).collect::<Vec<_>>(),
+        )
+        .with("y_mm", rows.iter().map(|r| r.1).collect::<Vec<_>>())
+        .with(
+            "jaccard",
+            rows.iter().map(|r| r.2.map(|v| v.0)).collect::<Vec<_>>(),
+        )
+        .with(
+            "dice",
+            rows.iter().map(|r| r.2.map(|v| v.1)).collect::<Vec<_>>(),
+        )
+        .with("n", rows.iter().map(|r| r.3 as i64).collect::<Vec<_>>())
+}
+
+fn registration_table(o: &AverageOutcome, study: &AverageStudy) -> Table {
+    let (mut subj, mut y, mut d, mut back, mut conv, mut it, mut why) =
+        (vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
+    for (k, p) in o.prepared.iter().enumerate() {
+        for (j, r) in o.main.regs[k].iter().enumerate() {
+            let Some(r) = r else { continue };
+            subj.push(p.id.clone());
+            y.push(o.template[j].y_mm);
+            d.push(Some(r.mean_dist_mm).filter(|v| v.is_finite()));
+            back.push(Some(r.mean_dist_back_mm).filter(|v| v.is_finite()));
+            conv.push(r.converged);
+            it.push(r.iterations as i64);
+            why.push(r.failure.clone());
+        }
+    }
+    let n = subj.len();
+    Table::new("registration")
+        .with("subject", subj)
+        .with("y_mm", y)
+        .with("lambda", vec![format!("{}", study.register.lambda); n])
+        .with("mean_dist_mm", d)
+        .with("converged", conv)
+        .with("mean_dist_back_mm", back)
+        .with("iterations", it)
+        .with("failure", why)
+}
+
+fn template_points_table(t: &[TemplateSlice]) -> Table {
+    let (mut y, mut pt, mut side, mut pas, mut x, mut z, mut before, mut after) = (
+        vec![],
+        vec![],
+        vec![],
+        vec![],
+        vec![],
+        vec![],
+        vec![],
+        vec![],
+    );
+    for s in t {
+        for (i, c) in s.control.iter().enumerate() {
+            y.push(s.y_mm);
+            pt.push(i as i64 + 1);
+            side.push(side_name(c.side).to_string());
+            pas.push(c.passage.name().to_string());
+            x.push(c.xz[0]);
+            z.push(c.xz[1]);
+            before.push(c.before.map(|b| b as i64 + 1));
+            after.push(c.after.map(|b| b as i64 + 1));
+        }
+    }
+    Table::new("template_control_points")
+        .with("y_mm", y)
+        .with("point", pt)
+        .with("side", side)
+        .with("passage", pas)
+        .with("x", x)
+        .with("z", z)
+        .with("before", crate::report::table::Values::Int(before))
+        .with("after", crate::report::table::Values::Int(after))
+}
+
+fn control_points_table(o: &AverageOutcome) -> Table {
+    let (mut subj, mut y, mut pt, mut x, mut z) = (vec![], vec![], vec![], vec![], vec![]);
+    for (k, p) in o.prepared.iter().enumerate() {
+        for (j, r) in o.main.regs[k].iter().enumerate() {
+            let Some(r) = r else { continue };
+            for (i, c) in r.control.iter().enumerate() {
+                subj.push(p.id.clone());
+                y.push(o.template[j].y_mm);
+                pt.push(i as i64 + 1);
+                x.push(c[0]);
+                z.push(c[1]);
+            }
+        }
+    }
+    Table::new("control_points")
+        .with("subject", subj)
+        .with("y_mm", y)
+        .with("point", pt)
+        .with("x", x)
+        .with("z", z)
+}
+
+fn side_name(s: crate::skeleton::label::Side) -> &'static str {
+    use crate::skeleton::label::Side;
+    match s {
+        Side::Right => "right",
+        Side::Left => "left",
+        Side::Common => "common",
+    }
+}

@@ -1,0 +1,138 @@
+//! Per-subject stages up to the labelled skeleton: read → airway mask →
+//! landmarks → alignment → slice stack → labelled skeletons. The stack is
+//! written to a cache file so that later passes (warping, one per λ) read
+//! one subject at a time instead of holding every stack in memory.
+
+use crate::align::{Alignment, landmarks};
+use crate::io::{self, ReadLimits};
+use crate::prep::mask::{self, LabelSpec, MaskParams};
+use crate::skeleton::SkeletonParams;
+use crate::skeleton::stack::{SliceSkeleton, skeletonise_stack};
+use crate::slice::{SliceParams, SliceStack};
+use crate::volume::{AnyVolume, Raster, Volume};
+use anyhow::{Context, bail};
+use std::path::{Path, PathBuf};
+
+/// What a subject's input file holds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Input {
+    /// A label map.
+    Labels(LabelSpec),
+    /// A CT in HU.
+    Ct {
+        /// Air threshold, HU.
+        hu_threshold: f64,
+    },
+}
+
+/// A subject after the per-subject stages.
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    /// Subject id.
+    pub id: String,
+    /// True AMS–choana distance, mm.
+    pub ams_choana_mm: f64,
+    /// 60 / AMS–choana.
+    pub scale_factor: f64,
+    /// Landmarks, LPS mm: AMS, choana.
+    pub ams: [f64; 3],
+    /// Choana, LPS mm.
+    pub choana: [f64; 3],
+    /// Labelled skeleton of every slice.
+    pub skeleton: Vec<SliceSkeleton>,
+    /// The cached slice stack.
+    pub stack_path: PathBuf,
+}
+
+/// Runs the per-subject stages on one input file and caches its stack
+/// under `cache_dir/<id>.nrrd`.
+pub fn prepare(
+    id: &str,
+    path: &Path,
+    input: Input,
+    slice: &SliceParams,
+    skeleton: &SkeletonParams,
+    cache_dir: &Path,
+    limits: &ReadLimits,
+) -> anyhow::Result<Prepared> {
+    let vol = io::read_volume(path, limits)?;
+    let m = match input {
+        Input::Labels(labels) => {
+            let lv: Volume<i32> = vol.to_labels().with_context(|| {
+                format!(
+                    "{}: a label map must hold integers, found {}",
+                    path.display(),
+                    vol.scalar_type().nrrd_name()
+                )
+            })?;
+            let p = MaskParams {
+                labels,
+                ..Default::default()
+            };
+            mask::from_labels(&lv, &p).with_context(|| path.display().to_string())?
+        }
+        Input::Ct { .. } => bail!(
+            "{}: CT subjects need CT landmarks, which the average does not read yet; \
+             give label maps",
+            path.display()
+        ),
+    };
+    let lm = landmarks::from_label_mask(&m).with_context(|| path.display().to_string())?;
+    let a = Alignment::from_landmarks(&lm, crate::align::transform::NORMALISED_AMS_CHOANA_MM)
+        .with_context(|| path.display().to_string())?;
+    let stack = crate::slice::slice(&m, &a, slice).with_context(|| path.display().to_string())?;
+    let sk = skeletonise_stack(&stack, skeleton).with_context(|| path.display().to_string())?;
+    let stack_path = cache_dir.join(format!("{id}.nrrd"));
+    write_stack(&stack_path, &stack, a.ams_choana_mm)?;
+    Ok(Prepared {
+        id: id.to_string(),
+        ams_choana_mm: a.ams_choana_mm,
+        scale_factor: a.scale_factor,
+        ams: lm.ams,
+        choana: lm.choana,
+        skeleton: sk,
+        stack_path,
+    })
+}
+
+/// Writes a stack as NRRD (normalised frame, key/values naming it).
+pub fn write_stack(path: &Path, stack: &SliceStack, ams_choana_mm: f64) -> anyhow::Result<()> {
+    let mut kv = std::collections::BTreeMap::new();
+    kv.insert(
+        "rhinomorph_frame".to_string(),
+        "normalised (AMS origin, +y AMS to choana, 60 mm)".to_string(),
+    );
+    kv.insert(
+        "rhinomorph_ams_choana_mm".to_string(),
+        format!("{ams_choana_mm}"),
+    );
+    io::nrrd::write(
+        path,
+        &Raster::Volume(AnyVolume::U8(stack.to_volume())),
+        &io::nrrd::WriteOptions {
+            key_values: kv,
+            ..Default::default()
+        },
+    )?;
+    Ok(())
+}
+
+/// Reads a stack written by [`write_stack`].
+pub fn read_stack(path: &Path) -> anyhow::Result<SliceStack> {
+    let v = io::read_volume(path, &ReadLimits::default())?;
+    let AnyVolume::U8(v) = v else {
+        bail!("{}: a slice stack must hold u8 classes", path.display());
+    };
+    let d = v.geometry.directions;
+    Ok(SliceStack {
+        origin_mm: [
+            v.geometry.origin.x,
+            v.geometry.origin.y,
+            v.geometry.origin.z,
+        ],
+        pixel_mm: d[(0, 0)],
+        spacing_mm: d[(1, 1)],
+        classes: v.data,
+        clipped_voxels: 0,
+    })
+}

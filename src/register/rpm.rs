@@ -1,0 +1,423 @@
+//! TPS-RPM: robust point matching with a thin-plate spline carried by
+//! control points (Chui & Rangarajan, *A new point matching algorithm for
+//! non-rigid registration*, CVIU 89:114–141, 2003; paper, *Matching
+//! procedure*).
+//!
+//! Template points `uₐ` (the template slice's skeleton, subsampled) are moved
+//! by `f(u) = B(u) Y`, the spline through the template's control points `cₖ`
+//! moved to `Yₖ` ([`super::tps::ControlBasis`]); target points `vᵢ` are the
+//! subject slice's skeleton. Alternating, at a temperature `T` (mm²):
+//! 1. **Softassign**: `mₐᵢ = exp(−‖vᵢ − f(uₐ)‖² / 2T)`, with an outlier column
+//!    and row of constant `κ = exp(−s² / 2)` (a point with no counterpart
+//!    nearer than `s·√T` prefers the outlier class); **Sinkhorn**:
+//!    rows `a` and columns `i` normalised in turn, the outlier row and column
+//!    not themselves normalised.
+//! 2. **Spline update**: each template point gets the virtual target
+//!    `v̂ₐ = Σᵢ mₐᵢ vᵢ / Σᵢ mₐᵢ` with weight `Σᵢ mₐᵢ`, and `Y` is the
+//!    weighted regularised fit at `λ(T) = λ · T / T_final` — λ is annealed
+//!    alongside `T` and the λ given is the final one.
+//!
+//! `T` falls geometrically from `t_init_mm2` to `t_final_mm2`. Choices where
+//! the paper and Chui–Rangarajan leave room: the outlier weight is expressed
+//! in units of σ = √T (`outlier_sigmas`); the affine part is not regularised
+//! separately (the spline's affine part is free); at `T_final` the updates
+//! repeat until no control point moves by more than `tolerance_mm`
+//! (converged) or `final_iterations` pass (not converged, reported).
+//!
+//! Baselines for the overlap study (paper Fig. 16): [`Deformation::Rigid`]
+//! runs the same softassign with a weighted rigid (rotation + translation)
+//! fit; [`Deformation::None`] leaves the template where the alignment put it.
+
+use super::tps::{ControlBasis, TpsError};
+use nalgebra::{DMatrix, Matrix2, Vector2};
+use serde::{Deserialize, Serialize};
+
+/// Parameters of TPS-RPM (mm of the normalised frame; T in mm²).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RpmParams {
+    /// Starting temperature, mm²: about the square of the largest
+    /// misplacement expected after the landmark alignment (4 mm).
+    pub t_init_mm2: f64,
+    /// Final temperature, mm²: σ = √T of a quarter-millimetre pixel.
+    pub t_final_mm2: f64,
+    /// Factor of `T` per annealing step (Chui & Rangarajan: 0.93 with five
+    /// updates per temperature; 0.8 with one update reaches the same fits on
+    /// the synthetic warps of the tests at a fifth of the cost).
+    pub anneal_rate: f64,
+    /// Softassign + spline updates per temperature.
+    pub iterations_per_t: usize,
+    /// Sinkhorn normalisation sweeps per softassign.
+    pub sinkhorn_iterations: usize,
+    /// A point farther than this many σ = √T from every counterpart prefers
+    /// the outlier class: the outlier entries are the constant
+    /// `κ = exp(−s²/2)`, so the outlier distance shrinks with the temperature
+    /// (as the constant outlier entries of Chui & Rangarajan do).
+    pub outlier_sigmas: f64,
+    /// At `T_final`, converged when no control point moves by more than this.
+    pub tolerance_mm: f64,
+    /// At most this many updates at `T_final`.
+    pub final_iterations: usize,
+}
+
+impl Default for RpmParams {
+    fn default() -> Self {
+        Self {
+            t_init_mm2: 16.0,
+            t_final_mm2: 0.0625,
+            anneal_rate: 0.8,
+            iterations_per_t: 1,
+            sinkhorn_iterations: 5,
+            outlier_sigmas: 2.5,
+            tolerance_mm: 0.01,
+            final_iterations: 30,
+        }
+    }
+}
+
+impl RpmParams {
+    /// Checks every field; the message names it.
+    pub fn validate(&self) -> Result<(), String> {
+        let pos = |v: f64| v.is_finite() && v > 0.0;
+        if !pos(self.t_init_mm2) || !pos(self.t_final_mm2) || self.t_final_mm2 > self.t_init_mm2 {
+            return Err(format!(
+                "t_init_mm2 = {} and t_final_mm2 = {} must be > 0 with t_final ≤ t_init",
+                self.t_init_mm2, self.t_final_mm2
+            ));
+        }
+        if !(self.anneal_rate > 0.0 && self.anneal_rate < 1.0) {
+            return Err(format!(
+                "anneal_rate = {} must be in (0, 1)",
+                self.anneal_rate
+            ));
+        }
+        if self.iterations_per_t == 0 || self.sinkhorn_iterations == 0 {
+            return Err("iterations_per_t and sinkhorn_iterations must be ≥ 1".into());
+        }
+        if !pos(self.outlier_sigmas) || !pos(self.tolerance_mm) {
+            return Err("outlier_sigmas and tolerance_mm must be > 0".into());
+        }
+        Ok(())
+    }
+}
+
+/// The transformation family of a registration.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase", tag = "kind")]
+pub enum Deformation {
+    /// Thin-plate spline with final stiffness λ.
+    Tps {
+        /// Final λ of the annealing.
+        lambda: f64,
+    },
+    /// Rotation + translation of the control points, no deformation.
+    Rigid,
+    /// Alignment only: the control points stay where they are.
+    None,
+}
+
+impl Deformation {
+    /// The `lambda` column of `overlap.csv` / `registration.csv`: the number,
+    /// `rigid` or `none`.
+    pub fn label(&self) -> String {
+        match self {
+            Self::Tps { lambda } => format!("{lambda}"),
+            Self::Rigid => "rigid".into(),
+            Self::None => "none".into(),
+        }
+    }
+}
+
+/// One template slice prepared for registration.
+#[derive(Debug, Clone)]
+pub struct TemplatePoints {
+    /// Control points `cₖ`.
+    pub control: Vec<[f64; 2]>,
+    /// Template skeleton points `uₐ`.
+    pub points: Vec<[f64; 2]>,
+    /// Spline basis of the control points and the cardinal matrix of
+    /// `points` (N × K), or why there is none (fewer than three control
+    /// points, or all on a line): such a slice is registered rigidly.
+    pub spline: Result<(ControlBasis, DMatrix<f64>), TpsError>,
+}
+
+impl TemplatePoints {
+    /// Prepares control points and template points.
+    pub fn new(control: &[[f64; 2]], points: Vec<[f64; 2]>) -> Self {
+        let spline = ControlBasis::new(control).map(|basis| {
+            let b = basis.matrix(&points);
+            (basis, b)
+        });
+        Self {
+            control: control.to_vec(),
+            points,
+            spline,
+        }
+    }
+}
+
+/// Result of one registration. Never panics: a failure is a value.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Registration {
+    /// Deformed control points `Y` (K, mm).
+    pub control: Vec<[f64; 2]>,
+    /// Final correspondence: for each template point, the target point with
+    /// the largest match weight, or `None` when the outlier class wins.
+    pub correspondence: Vec<Option<usize>>,
+    /// Mean distance from each deformed template point to the nearest target point, mm.
+    pub mean_dist_mm: f64,
+    /// Mean distance from each target point to the nearest deformed template point, mm.
+    pub mean_dist_back_mm: f64,
+    /// True when the final updates settled (see the module docs).
+    pub converged: bool,
+    /// Spline / rigid updates made.
+    pub iterations: usize,
+    /// Why the registration did not run or failed, when it did not.
+    pub failure: Option<String>,
+    /// Set when a spline registration fell back to rigid (degenerate control points).
+    pub fallback: Option<String>,
+}
+
+fn nearest_mean(from: &[[f64; 2]], to: &[[f64; 2]]) -> f64 {
+    if from.is_empty() || to.is_empty() {
+        return f64::NAN;
+    }
+    let s: f64 = from
+        .iter()
+        .map(|p| {
+            to.iter()
+                .map(|q| (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2))
+                .fold(f64::INFINITY, f64::min)
+                .sqrt()
+        })
+        .sum();
+    s / from.len() as f64
+}
+
+/// Applies `Y` to the template points: `f(U) = B Y`.
+fn warp(b: &DMatrix<f64>, y: &DMatrix<f64>) -> Vec<[f64; 2]> {
+    let w = b * y;
+    (0..w.nrows()).map(|i| [w[(i, 0)], w[(i, 1)]]).collect()
+}
+
+/// Softassign with outliers and Sinkhorn normalisation. Returns the N × M
+/// inner block of the match matrix (row-major) and the outlier-column weights.
+fn softassign(moved: &[[f64; 2]], target: &[[f64; 2]], t: f64, p: &RpmParams) -> Vec<f64> {
+    let (n, m) = (moved.len(), target.len());
+    let cut = 2.0 * t * 40.0; // exp(-40) ≈ 4e-18: treated as 0
+    let mut mat = vec![0.0; n * m];
+    for (a, u) in moved.iter().enumerate() {
+        for (i, v) in target.iter().enumerate() {
+            let d2 = (u[0] - v[0]).powi(2) + (u[1] - v[1]).powi(2);
+            if d2 < cut {
+                mat[a * m + i] = (-d2 / (2.0 * t)).exp();
+            }
+        }
+    }
+    let kappa = (-(p.outlier_sigmas.powi(2)) / 2.0).exp();
+    let mut out_col = vec![kappa; n]; // m_{a, M+1}
+    let mut out_row = vec![kappa; m]; // m_{N+1, i}
+    for _ in 0..p.sinkhorn_iterations {
+        for a in 0..n {
+            let row = &mut mat[a * m..(a + 1) * m];
+            let s: f64 = row.iter().sum::<f64>() + out_col[a];
+            for v in row.iter_mut() {
+                *v /= s;
+            }
+            out_col[a] /= s;
+        }
+        let mut col = out_row.clone();
+        for a in 0..n {
+            for i in 0..m {
+                col[i] += mat[a * m + i];
+            }
+        }
+        for a in 0..n {
+            for i in 0..m {
+                mat[a * m + i] /= col[i];
+            }
+        }
+        for i in 0..m {
+            out_row[i] /= col[i];
+        }
+    }
+    mat
+}
+
+/// Virtual targets and weights from a match matrix.
+fn virtual_targets(mat: &[f64], target: &[[f64; 2]], n: usize) -> (Vec<[f64; 2]>, Vec<f64>) {
+    let m = target.len();
+    let mut v = vec![[0.0, 0.0]; n];
+    let mut w = vec![0.0; n];
+    for a in 0..n {
+        let row = &mat[a * m..(a + 1) * m];
+        let s: f64 = row.iter().sum();
+        if s > 1e-12 {
+            let mut acc = [0.0, 0.0];
+            for (i, &mi) in row.iter().enumerate() {
+                acc[0] += mi * target[i][0];
+                acc[1] += mi * target[i][1];
+            }
+            v[a] = [acc[0] / s, acc[1] / s];
+            w[a] = s;
+        }
+    }
+    (v, w)
+}
+
+/// Weighted rigid fit (rotation + translation, no reflection) of `from` onto
+/// `to` (Kabsch in 2-D); `None` without weight.
+fn rigid_fit(
+    from: &[[f64; 2]],
+    to: &[[f64; 2]],
+    w: &[f64],
+) -> Option<(Matrix2<f64>, Vector2<f64>)> {
+    let sw: f64 = w.iter().sum();
+    if sw <= 1e-12 {
+        return None;
+    }
+    let mut cf = Vector2::zeros();
+    let mut ct = Vector2::zeros();
+    for ((f, t), &wi) in from.iter().zip(to).zip(w) {
+        cf += Vector2::new(f[0], f[1]) * wi;
+        ct += Vector2::new(t[0], t[1]) * wi;
+    }
+    cf /= sw;
+    ct /= sw;
+    let mut h = Matrix2::zeros();
+    for ((f, t), &wi) in from.iter().zip(to).zip(w) {
+        h += (Vector2::new(t[0], t[1]) - ct) * (Vector2::new(f[0], f[1]) - cf).transpose() * wi;
+    }
+    // The rotation maximising tr(Rᵀ H): angle atan2(H₁₀ − H₀₁, H₀₀ + H₁₁).
+    let ang = (h[(1, 0)] - h[(0, 1)]).atan2(h[(0, 0)] + h[(1, 1)]);
+    let r = Matrix2::new(ang.cos(), -ang.sin(), ang.sin(), ang.cos());
+    Some((r, ct - r * cf))
+}
+
+fn points_matrix(p: &[[f64; 2]]) -> DMatrix<f64> {
+    DMatrix::from_fn(p.len(), 2, |i, j| p[i][j])
+}
+
+/// Registers a template slice to a target point set.
+pub fn register(
+    template: &TemplatePoints,
+    target: &[[f64; 2]],
+    deformation: Deformation,
+    params: &RpmParams,
+) -> Registration {
+    let control = template.control.clone();
+    let mut fallback = None;
+    let deformation = match (&template.spline, deformation) {
+        (Err(e), Deformation::Tps { .. }) => {
+            fallback = Some(format!("registered rigidly: {e}"));
+            Deformation::Rigid
+        }
+        (_, d) => d,
+    };
+    let fail = |why: String| Registration {
+        fallback: None,
+        control: control.clone(),
+        correspondence: vec![None; template.points.len()],
+        mean_dist_mm: nearest_mean(&template.points, target),
+        mean_dist_back_mm: nearest_mean(target, &template.points),
+        converged: false,
+        iterations: 0,
+        failure: Some(why),
+    };
+    if let Err(e) = params.validate() {
+        return fail(format!("invalid parameters: {e}"));
+    }
+    if target.len() < 3 {
+        return fail(format!("target has {} skeleton points (< 3)", target.len()));
+    }
+    if target.iter().flatten().any(|v| !v.is_finite()) {
+        return fail("target has non-finite points".into());
+    }
+    let n = template.points.len();
+    let mut y = points_matrix(&control);
+    let mut moved = template.points.clone();
+    let mut iterations = 0;
+    let mut converged = matches!(deformation, Deformation::None);
+    let mut last: Option<Vec<f64>> = None;
+    if !matches!(deformation, Deformation::None) {
+        let mut t = params.t_init_mm2;
+        let mut final_left = params.final_iterations;
+        loop {
+            let at_final = t <= params.t_final_mm2 * (1.0 + 1e-12);
+            let reps = if at_final { 1 } else { params.iterations_per_t };
+            for _ in 0..reps {
+                let mat = softassign(&moved, target, t, params);
+                let (v, w) = virtual_targets(&mat, target, n);
+                let (new_y, new_moved) = match deformation {
+                    Deformation::Tps { lambda } => {
+                        let l = lambda * t / params.t_final_mm2;
+                        let (basis, b) = template.spline.as_ref().expect("checked above");
+                        match basis.fit_weighted(b, &v, &w, l) {
+                            Ok(y) => {
+                                let m = warp(b, &y);
+                                (y, m)
+                            }
+                            Err(e) => return fail(format!("spline fit at T = {t:.3} mm²: {e}")),
+                        }
+                    }
+                    Deformation::Rigid => match rigid_fit(&template.points, &v, &w) {
+                        Some((r, tr)) => {
+                            let apply = |p: &[f64; 2]| {
+                                let q = r * Vector2::new(p[0], p[1]) + tr;
+                                [q[0], q[1]]
+                            };
+                            (
+                                points_matrix(&control.iter().map(apply).collect::<Vec<_>>()),
+                                template.points.iter().map(apply).collect(),
+                            )
+                        }
+                        None => return fail(format!("no correspondences at T = {t:.3} mm²")),
+                    },
+                    Deformation::None => unreachable!("no iterations without deformation"),
+                };
+                let change = (&new_y - &y)
+                    .row_iter()
+                    .map(|r| r.norm())
+                    .fold(0.0, f64::max);
+                y = new_y;
+                moved = new_moved;
+                iterations += 1;
+                if at_final {
+                    last = Some(mat);
+                    final_left -= 1;
+                    if change < params.tolerance_mm {
+                        converged = true;
+                    }
+                }
+            }
+            if at_final && (converged || final_left == 0) {
+                break;
+            }
+            t = (t * params.anneal_rate).max(params.t_final_mm2);
+        }
+    }
+    let last = last.unwrap_or_else(|| softassign(&moved, target, params.t_final_mm2, params));
+    let m = target.len();
+    let correspondence = (0..n)
+        .map(|a| {
+            let row = &last[a * m..(a + 1) * m];
+            let (i, v) = row
+                .iter()
+                .enumerate()
+                .fold((0, 0.0), |b, (i, &v)| if v > b.1 { (i, v) } else { b });
+            // Outlier weight = 1 − row sum after the last row normalisation.
+            let inlier: f64 = row.iter().sum();
+            (v > 0.0 && inlier > 0.5).then_some(i)
+        })
+        .collect();
+    Registration {
+        control: (0..y.nrows()).map(|k| [y[(k, 0)], y[(k, 1)]]).collect(),
+        correspondence,
+        mean_dist_mm: nearest_mean(&moved, target),
+        mean_dist_back_mm: nearest_mean(target, &moved),
+        converged,
+        iterations,
+        failure: None,
+        fallback,
+    }
+}
