@@ -100,7 +100,7 @@ fn setup(outlier_share: f64, seed: u64, resample: bool) -> (TemplatePoints, Vec<
     for _ in 0..n_out {
         target.push([rng.random_range(-16.0..4.0), rng.random_range(-22.0..20.0)]);
     }
-    (TemplatePoints::new(&control_points(&cs), template), target)
+    (TemplatePoints::new(&control_points(&cs), template, 2.0), target)
 }
 
 /// Mean error of the fitted spline against the true warp at every template
@@ -209,7 +209,7 @@ fn affine_displacement_is_recovered_exactly_enough_at_any_stiffness() {
     let template = dec(&rasterise(&cs));
     let target: Vec<[f64; 2]> = template.iter().map(|p| aff(*p)).collect();
     let control = control_points(&cs);
-    let tp = TemplatePoints::new(&control, template);
+    let tp = TemplatePoints::new(&control, template, 2.0);
     for lambda in [0.1, 100.0, 1e4] {
         let r = register(
             &tp,
@@ -257,7 +257,7 @@ fn degenerate_inputs_are_values_not_panics() {
     // Collinear control points: registered rigidly, with the reason.
     let line: Vec<[f64; 2]> = (0..5).map(|i| [0.0, i as f64]).collect();
     let pts: Vec<[f64; 2]> = (0..40).map(|i| [0.0, i as f64 * 0.1]).collect();
-    let tp = TemplatePoints::new(&line, pts.clone());
+    let tp = TemplatePoints::new(&line, pts.clone(), 2.0);
     let moved: Vec<[f64; 2]> = pts.iter().map(|p| [p[0] + 0.5, p[1]]).collect();
     let r = register(
         &tp,

@@ -22,6 +22,8 @@
 //! - **Overlap** per slice: `jaccard = #(c = n) / #(c ≥ 1)` and the pooled
 //!   pairwise Dice `Σ c(c−1) / ((n−1) Σ c)`.
 
+pub mod agreement;
+pub mod features;
 pub mod run;
 pub mod warp;
 
@@ -43,6 +45,8 @@ pub struct AverageParams {
     pub filter_sigma_mm: f64,
     /// The warp is evaluated exactly every this many pixels and interpolated between.
     pub warp_grid_px: usize,
+    /// Feature matching (paper Table 1).
+    pub features: features::FeatureParams,
 }
 
 impl Default for AverageParams {
@@ -51,6 +55,7 @@ impl Default for AverageParams {
             median_fraction: 0.5,
             filter_sigma_mm: 0.0,
             warp_grid_px: 4,
+            features: features::FeatureParams::default(),
         }
     }
 }

@@ -68,7 +68,7 @@ pub fn add_subject(
     stack: &SliceStack,
     regs: &[Option<Registration>],
     means: &[Option<Vec<[f64; 2]>>],
-    deformation: Deformation,
+    _deformation: Deformation,
     grid_px: usize,
 ) {
     let grid = stack_grid(stack);
@@ -94,7 +94,9 @@ pub fn add_subject(
             grid,
         }));
         let map = match (&means[j], reg.failure.is_none()) {
-            (Some(m), true) => backward_map(m, &reg.control, deformation),
+            // Warped by the family the registration used (a fallback for
+            // degenerate or nasopharynx slices).
+            (Some(m), true) => backward_map(m, &reg.control, reg.deformation),
             _ => backward_map(&[], &[], Deformation::None),
         };
         maps.push(map);

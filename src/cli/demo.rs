@@ -1,8 +1,9 @@
 //! `rhinomorph demo`: the whole study on the built-in synthetic cohort.
 //!
 //! Generates the default cohort (analyses/demo.toml, embedded) into a
-//! temporary folder and runs what the stages built so far can produce into
-//! `reports/demo/`: `run.json` and `tables/subjects.csv`. Later stages extend
+//! temporary folder and runs the stages built so far into `reports/demo/`:
+//! `run.json`, `tables/subjects.csv`, and the deformable-template average
+//! (stacks, tables, figures; see `pipeline::average`). Later stages extend
 //! this command.
 
 use super::GlobalArgs;
@@ -30,6 +31,12 @@ struct DemoStudy {
     name: String,
     seed: u64,
     generator: Generator,
+    #[serde(default)]
+    template: crate::template::TemplateParams,
+    #[serde(default)]
+    register: crate::register::RegisterParams,
+    #[serde(default)]
+    average: crate::average::AverageParams,
 }
 
 #[derive(Debug, Deserialize)]
@@ -60,29 +67,40 @@ pub fn run(global: &GlobalArgs, args: DemoArgs) -> anyhow::Result<()> {
     pb.finish_and_clear();
     record.params = serde_json::json!({
         "study": study.name,
-        "stages": ["phantom"],
+        "stages": ["phantom", "prep", "align", "slice", "skeleton", "template", "register", "average"],
         "phantom": study.generator.params,
         "groups": groups,
-        "ams_choana_source": "phantom ground truth (landmark stage not yet available)",
+        "template": study.template,
+        "register": study.register,
+        "average": study.average,
     });
-    for w in &written {
-        record.subjects.push(crate::runlog::SubjectStatus {
-            subject: w.spec.id.clone(),
-            status: "ok".into(),
-            reason: String::new(),
-        });
-    }
+    let avg = crate::pipeline::average::AverageStudy {
+        subjects: written
+            .iter()
+            .map(|w| (w.spec.id.clone(), w.seg_path.clone()))
+            .collect(),
+        input: crate::pipeline::prepare::Input::Labels(Default::default()),
+        slice: Default::default(),
+        skeleton: Default::default(),
+        template: study.template.clone(),
+        register: study.register.clone(),
+        average: study.average.clone(),
+        out: args.out.clone(),
+        limits: global.limits(),
+    };
+    let outcome = record.time("average", || crate::pipeline::average::run(&avg))?;
+    super::average::record(&mut record, &outcome);
     let tables = args.out.join("tables");
     subjects_table(&written).write(&tables)?;
     record.write(&args.out.join("run.json"))?;
     if !global.quiet {
         eprintln!(
-            "demo: {} phantom subjects in {} groups; stages available so far: phantom. Wrote {} and {}",
+            "demo: {} phantom subjects in {} groups",
             written.len(),
             groups.len(),
-            args.out.join("run.json").display(),
-            tables.join("subjects.csv").display()
         );
+        eprintln!("{}", super::average::summary(&outcome, avg.register.lambda));
+        eprintln!("wrote {}", args.out.display());
     }
     Ok(())
 }

@@ -83,6 +83,10 @@ pub struct AverageOutcome {
     pub mean_ams_choana_mm: f64,
     /// Warnings (subject / slice named).
     pub warnings: Vec<String>,
+    /// Feature matching rows (paper Table 1).
+    pub features: Vec<crate::average::features::FeatureRow>,
+    /// Landmark agreement rows.
+    pub agreement: Vec<crate::average::agreement::AgreementRow>,
 }
 
 fn progress(n: usize, what: &str) -> indicatif::ProgressBar {
@@ -152,6 +156,7 @@ pub fn template_from_stack(
                 &study.skeleton,
                 &study.template,
                 study.register.point_spacing_mm,
+                study.register.min_thickness_mm,
             )
         })
         .collect::<Result<_, _>>()?;
@@ -330,7 +335,31 @@ pub fn run(study: &AverageStudy) -> anyhow::Result<AverageOutcome> {
     }
     let mean_ams_choana_mm =
         prepared.iter().map(|p| p.ams_choana_mm).sum::<f64>() / prepared.len() as f64;
+    let features: Vec<_> = prepared
+        .iter()
+        .enumerate()
+        .flat_map(|(k, p)| {
+            crate::average::features::match_subject(
+                &p.id,
+                &template,
+                &main.regs[k],
+                &p.skeleton,
+                spacing,
+                &study.average.features,
+            )
+        })
+        .collect();
+    let mut avg = template_stack(&template, &medoid_stack);
+    avg.classes = coverage.median(
+        study.average.median_fraction,
+        study.average.filter_sigma_mm,
+    );
+    let sk: Vec<&[SliceSkeleton]> = prepared.iter().map(|p| p.skeleton.as_slice()).collect();
+    let (agreement, w) = crate::average::agreement::agreement(&avg, &sk, &study.skeleton);
+    warnings.extend(w);
     let outcome = AverageOutcome {
+        features,
+        agreement,
         prepared,
         failed,
         template_subject,
@@ -377,6 +406,21 @@ fn write_outputs(
     registration_table(o, study).write(&tables)?;
     template_points_table(&o.template).write(&tables)?;
     control_points_table(o).write(&tables)?;
+    feature_table(&o.features).write(&tables)?;
+    feature_summary_table(&o.features).write(&tables)?;
+    agreement_table(&o.agreement).write(&tables)?;
+    let per_subject = crate::average::features::features_matched_per_subject(&o.features);
+    crate::report::plot::save_svg_png(
+        &figures.join("features_matched"),
+        &crate::report::feature_histogram::FeatureHistogram {
+            title: format!(
+                "Features matched per subject (of 8; {} subjects; paper Fig. 17)",
+                per_subject.len()
+            ),
+            counts: per_subject.values().copied().collect(),
+            max: 8,
+        },
+    )?;
     // Figures.
     let mut curves: Vec<OverlapCurve> = Vec::new();
     for (label, y, ov, _) in &o.overlap {
@@ -539,4 +583,58 @@ fn side_name(s: crate::skeleton::label::Side) -> &'static str {
         Side::Left => "left",
         Side::Common => "common",
     }
+}
+
+fn feature_table(rows: &[crate::average::features::FeatureRow]) -> Table {
+    Table::new("feature_matching")
+        .with("subject", rows.iter().map(|r| r.subject.clone()).collect::<Vec<_>>())
+        .with("side", rows.iter().map(|r| side_name(r.side)).collect::<Vec<_>>())
+        .with("feature", rows.iter().map(|r| r.feature).collect::<Vec<_>>())
+        .with("region", rows.iter().map(|r| r.region.clone()).collect::<Vec<_>>())
+        .with("slices", rows.iter().map(|r| r.slices).collect::<Vec<_>>())
+        .with(
+            "matched_fraction",
+            rows.iter().map(|r| r.matched_fraction).collect::<Vec<_>>(),
+        )
+        .with("matched", rows.iter().map(|r| r.matched()).collect::<Vec<_>>())
+}
+
+/// Table-1 style: per side, feature and region, the share of subjects matched.
+fn feature_summary_table(rows: &[crate::average::features::FeatureRow]) -> Table {
+    use std::collections::BTreeMap;
+    let mut acc: BTreeMap<(String, &str, &str), (usize, usize)> = BTreeMap::new();
+    for r in rows {
+        let e = acc
+            .entry((r.region.clone(), side_name(r.side), r.feature))
+            .or_insert((0, 0));
+        e.0 += 1;
+        e.1 += usize::from(r.matched());
+    }
+    let keys: Vec<_> = acc.keys().cloned().collect();
+    Table::new("feature_matching_summary")
+        .with("region", keys.iter().map(|k| k.0.clone()).collect::<Vec<_>>())
+        .with("side", keys.iter().map(|k| k.1).collect::<Vec<_>>())
+        .with("feature", keys.iter().map(|k| k.2).collect::<Vec<_>>())
+        .with("subjects", keys.iter().map(|k| acc[k].0).collect::<Vec<_>>())
+        .with("matched_subjects", keys.iter().map(|k| acc[k].1).collect::<Vec<_>>())
+        .with(
+            "matched_percent",
+            keys.iter()
+                .map(|k| 100.0 * acc[k].1 as f64 / acc[k].0 as f64)
+                .collect::<Vec<_>>(),
+        )
+}
+
+fn agreement_table(rows: &[crate::average::agreement::AgreementRow]) -> Table {
+    Table::new("landmark_agreement")
+        .with("name", rows.iter().map(|r| r.name.clone()).collect::<Vec<_>>())
+        .with("y_mm", rows.iter().map(|r| r.y_mm).collect::<Vec<_>>())
+        .with("average_x", rows.iter().map(|r| r.average[0]).collect::<Vec<_>>())
+        .with("average_z", rows.iter().map(|r| r.average[2]).collect::<Vec<_>>())
+        .with("mean_x", rows.iter().map(|r| r.mean[0]).collect::<Vec<_>>())
+        .with("mean_z", rows.iter().map(|r| r.mean[2]).collect::<Vec<_>>())
+        .with("distance_mm", rows.iter().map(|r| r.distance_mm()).collect::<Vec<_>>())
+        .with("average_y", rows.iter().map(|r| r.average[1]).collect::<Vec<_>>())
+        .with("mean_y", rows.iter().map(|r| r.mean[1]).collect::<Vec<_>>())
+        .with("n", rows.iter().map(|r| r.n).collect::<Vec<_>>())
 }

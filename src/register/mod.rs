@@ -18,7 +18,9 @@ use serde::{Deserialize, Serialize};
 pub struct RegisterParams {
     /// Final λ of the annealing used for the average (dimensionless,
     /// coordinates in mm of the normalised frame). Chosen on the synthetic
-    /// cohort (README, *Choosing λ*).
+    /// cohort: on the 20-subject demo cohort λ = 10 gave the highest pooled
+    /// Dice (mean over slices 0.80; 0.79 at λ = 1 and 100, 0.71 at 0.01,
+    /// rigid 0.70, none 0.71; README, *Choosing λ*).
     pub lambda: f64,
     /// The λ values of the overlap-vs-stiffness study (paper Fig. 16), from
     /// very soft to very stiff; `rigid` and `none` are always added.
@@ -26,6 +28,9 @@ pub struct RegisterParams {
     /// Target skeleton pixels are thinned to one point per cell of this size
     /// (mm) before matching, and so are the template's.
     pub point_spacing_mm: f64,
+    /// A template slice whose control points spread less than this across
+    /// their best-fitting line is registered and warped rigidly (mm).
+    pub min_thickness_mm: f64,
     /// Annealing and softassign.
     pub rpm: RpmParams,
 }
@@ -33,9 +38,10 @@ pub struct RegisterParams {
 impl Default for RegisterParams {
     fn default() -> Self {
         Self {
-            lambda: 1.0,
+            lambda: 10.0,
             lambdas: vec![0.01, 0.1, 1.0, 10.0, 100.0],
             point_spacing_mm: 0.75,
+            min_thickness_mm: 2.0,
             rpm: RpmParams::default(),
         }
     }

@@ -69,8 +69,8 @@ impl Default for RpmParams {
             iterations_per_t: 1,
             sinkhorn_iterations: 5,
             outlier_sigmas: 2.5,
-            tolerance_mm: 0.01,
-            final_iterations: 30,
+            tolerance_mm: 0.02,
+            final_iterations: 15,
         }
     }
 }
@@ -139,12 +139,27 @@ pub struct TemplatePoints {
     /// `points` (N × K), or why there is none (fewer than three control
     /// points, or all on a line): such a slice is registered rigidly.
     pub spline: Result<(ControlBasis, DMatrix<f64>), TpsError>,
+    /// What a spline registration of this slice falls back to when there is
+    /// no spline: `Rigid` (default) or `None` (alignment only).
+    pub fallback: Deformation,
 }
 
 impl TemplatePoints {
-    /// Prepares control points and template points.
-    pub fn new(control: &[[f64; 2]], points: Vec<[f64; 2]>) -> Self {
-        let spline = ControlBasis::new(control).map(|basis| {
+    /// Prepares control points and template points. Control points that
+    /// spread less than `min_thickness_mm` across their best-fitting line
+    /// (for example the single curve of a nasopharynx slice) do not get a
+    /// spline: its affine part across the line would be barely determined
+    /// and its extrapolation to the airway around the line wild.
+    pub fn new(control: &[[f64; 2]], points: Vec<[f64; 2]>, min_thickness_mm: f64) -> Self {
+        let th = super::tps::thickness(control);
+        let spline = if th < min_thickness_mm {
+            Err(TpsError::Degenerate(format!(
+                "control points spread {th:.2} mm across their line (< {min_thickness_mm} mm)"
+            )))
+        } else {
+            ControlBasis::new(control)
+        }
+        .map(|basis| {
             let b = basis.matrix(&points);
             (basis, b)
         });
@@ -152,6 +167,7 @@ impl TemplatePoints {
             control: control.to_vec(),
             points,
             spline,
+            fallback: Deformation::Rigid,
         }
     }
 }
@@ -174,8 +190,11 @@ pub struct Registration {
     pub iterations: usize,
     /// Why the registration did not run or failed, when it did not.
     pub failure: Option<String>,
-    /// Set when a spline registration fell back to rigid (degenerate control points).
+    /// Set when a spline registration fell back to the template slice's
+    /// fallback (degenerate control points, nasopharynx): why.
     pub fallback: Option<String>,
+    /// The transformation family actually used (the one asked for, or the fallback).
+    pub deformation: Deformation,
 }
 
 fn nearest_mean(from: &[[f64; 2]], to: &[[f64; 2]]) -> f64 {
@@ -200,63 +219,85 @@ fn warp(b: &DMatrix<f64>, y: &DMatrix<f64>) -> Vec<[f64; 2]> {
     (0..w.nrows()).map(|i| [w[(i, 0)], w[(i, 1)]]).collect()
 }
 
-/// Softassign with outliers and Sinkhorn normalisation. Returns the N × M
-/// inner block of the match matrix (row-major) and the outlier-column weights.
-fn softassign(moved: &[[f64; 2]], target: &[[f64; 2]], t: f64, p: &RpmParams) -> Vec<f64> {
+/// A sparse match matrix: per template point (row) the target points with
+/// a non-negligible weight (entries below `exp(−18)` of the nearest scale
+/// are dropped; at the low temperatures where most updates happen, a row
+/// holds a few neighbours only).
+struct Matches {
+    start: Vec<usize>,
+    col: Vec<u32>,
+    val: Vec<f64>,
+}
+
+impl Matches {
+    fn row(&self, a: usize) -> (&[u32], &[f64]) {
+        let r = self.start[a]..self.start[a + 1];
+        (&self.col[r.clone()], &self.val[r])
+    }
+}
+
+/// Softassign with outliers and Sinkhorn normalisation (see the module docs).
+fn softassign(moved: &[[f64; 2]], target: &[[f64; 2]], t: f64, p: &RpmParams) -> Matches {
     let (n, m) = (moved.len(), target.len());
-    let cut = 2.0 * t * 40.0; // exp(-40) ≈ 4e-18: treated as 0
-    let mut mat = vec![0.0; n * m];
-    for (a, u) in moved.iter().enumerate() {
+    let cut = 2.0 * t * 18.0;
+    let mut mm = Matches {
+        start: Vec::with_capacity(n + 1),
+        col: Vec::new(),
+        val: Vec::new(),
+    };
+    mm.start.push(0);
+    for u in moved {
         for (i, v) in target.iter().enumerate() {
             let d2 = (u[0] - v[0]).powi(2) + (u[1] - v[1]).powi(2);
             if d2 < cut {
-                mat[a * m + i] = (-d2 / (2.0 * t)).exp();
+                mm.col.push(i as u32);
+                mm.val.push((-d2 / (2.0 * t)).exp());
             }
         }
+        mm.start.push(mm.col.len());
     }
     let kappa = (-(p.outlier_sigmas.powi(2)) / 2.0).exp();
     let mut out_col = vec![kappa; n]; // m_{a, M+1}
     let mut out_row = vec![kappa; m]; // m_{N+1, i}
+    let mut colsum = vec![0.0; m];
     for _ in 0..p.sinkhorn_iterations {
         for a in 0..n {
-            let row = &mut mat[a * m..(a + 1) * m];
-            let s: f64 = row.iter().sum::<f64>() + out_col[a];
-            for v in row.iter_mut() {
-                *v /= s;
+            let r = mm.start[a]..mm.start[a + 1];
+            let inv = 1.0 / (mm.val[r.clone()].iter().sum::<f64>() + out_col[a]);
+            for v in &mut mm.val[r] {
+                *v *= inv;
             }
-            out_col[a] /= s;
+            out_col[a] *= inv;
         }
-        let mut col = out_row.clone();
-        for a in 0..n {
-            for i in 0..m {
-                col[i] += mat[a * m + i];
-            }
+        colsum.copy_from_slice(&out_row);
+        for (c, v) in mm.col.iter().zip(&mm.val) {
+            colsum[*c as usize] += v;
         }
-        for a in 0..n {
-            for i in 0..m {
-                mat[a * m + i] /= col[i];
-            }
+        for s in colsum.iter_mut() {
+            *s = 1.0 / *s;
         }
-        for i in 0..m {
-            out_row[i] /= col[i];
+        for (c, v) in mm.col.iter().zip(mm.val.iter_mut()) {
+            *v *= colsum[*c as usize];
+        }
+        for (o, s) in out_row.iter_mut().zip(&colsum) {
+            *o *= s;
         }
     }
-    mat
+    mm
 }
 
 /// Virtual targets and weights from a match matrix.
-fn virtual_targets(mat: &[f64], target: &[[f64; 2]], n: usize) -> (Vec<[f64; 2]>, Vec<f64>) {
-    let m = target.len();
+fn virtual_targets(mm: &Matches, target: &[[f64; 2]], n: usize) -> (Vec<[f64; 2]>, Vec<f64>) {
     let mut v = vec![[0.0, 0.0]; n];
     let mut w = vec![0.0; n];
     for a in 0..n {
-        let row = &mat[a * m..(a + 1) * m];
-        let s: f64 = row.iter().sum();
+        let (cols, vals) = mm.row(a);
+        let s: f64 = vals.iter().sum();
         if s > 1e-12 {
             let mut acc = [0.0, 0.0];
-            for (i, &mi) in row.iter().enumerate() {
-                acc[0] += mi * target[i][0];
-                acc[1] += mi * target[i][1];
+            for (&i, &mi) in cols.iter().zip(vals) {
+                acc[0] += mi * target[i as usize][0];
+                acc[1] += mi * target[i as usize][1];
             }
             v[a] = [acc[0] / s, acc[1] / s];
             w[a] = s;
@@ -309,13 +350,14 @@ pub fn register(
     let mut fallback = None;
     let deformation = match (&template.spline, deformation) {
         (Err(e), Deformation::Tps { .. }) => {
-            fallback = Some(format!("registered rigidly: {e}"));
-            Deformation::Rigid
+            fallback = Some(format!("registered by `{}`: {e}", template.fallback.label()));
+            template.fallback
         }
         (_, d) => d,
     };
     let fail = |why: String| Registration {
         fallback: None,
+        deformation,
         control: control.clone(),
         correspondence: vec![None; template.points.len()],
         mean_dist_mm: nearest_mean(&template.points, target),
@@ -338,7 +380,7 @@ pub fn register(
     let mut moved = template.points.clone();
     let mut iterations = 0;
     let mut converged = matches!(deformation, Deformation::None);
-    let mut last: Option<Vec<f64>> = None;
+    let mut last: Option<Matches> = None;
     if !matches!(deformation, Deformation::None) {
         let mut t = params.t_init_mm2;
         let mut final_left = params.final_iterations;
@@ -397,17 +439,19 @@ pub fn register(
         }
     }
     let last = last.unwrap_or_else(|| softassign(&moved, target, params.t_final_mm2, params));
-    let m = target.len();
     let correspondence = (0..n)
         .map(|a| {
-            let row = &last[a * m..(a + 1) * m];
-            let (i, v) = row
+            let (cols, vals) = last.row(a);
+            let best = cols
                 .iter()
-                .enumerate()
-                .fold((0, 0.0), |b, (i, &v)| if v > b.1 { (i, v) } else { b });
-            // Outlier weight = 1 − row sum after the last row normalisation.
-            let inlier: f64 = row.iter().sum();
-            (v > 0.0 && inlier > 0.5).then_some(i)
+                .zip(vals)
+                .fold(None, |b: Option<(u32, f64)>, (&i, &v)| match b {
+                    Some((_, bv)) if bv >= v => b,
+                    _ => Some((i, v)),
+                });
+            // The outlier class wins when the inlier weights sum below ½.
+            let inlier: f64 = vals.iter().sum();
+            best.filter(|_| inlier > 0.5).map(|(i, _)| i as usize)
         })
         .collect();
     Registration {
@@ -419,5 +463,6 @@ pub fn register(
         iterations,
         failure: None,
         fallback,
+        deformation,
     }
 }

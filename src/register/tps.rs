@@ -327,6 +327,26 @@ impl ControlBasis {
     }
 }
 
+/// The smallest principal standard deviation of a point set, mm: how far
+/// the points spread across their best-fitting line (0 for collinear points).
+pub fn thickness(c: &[[f64; 2]]) -> f64 {
+    if c.len() < 2 {
+        return 0.0;
+    }
+    let n = c.len() as f64;
+    let m = c.iter().fold([0.0, 0.0], |s, p| [s[0] + p[0] / n, s[1] + p[1] / n]);
+    let (mut sxx, mut sxz, mut szz) = (0.0, 0.0, 0.0);
+    for p in c {
+        let (dx, dz) = (p[0] - m[0], p[1] - m[1]);
+        sxx += dx * dx / n;
+        sxz += dx * dz / n;
+        szz += dz * dz / n;
+    }
+    let tr = sxx + szz;
+    let det = sxx * szz - sxz * sxz;
+    (tr / 2.0 - (tr * tr / 4.0 - det).max(0.0).sqrt()).max(0.0).sqrt()
+}
+
 /// Control points as rows of a K × 2 matrix.
 pub fn to_matrix(p: &[[f64; 2]]) -> DMatrix<f64> {
     DMatrix::from_fn(p.len(), 2, |i, j| p[i][j])

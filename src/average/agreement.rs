@@ -1,0 +1,118 @@
+//! The paper's own validation of the average: its key landmarks located
+//! on the average geometry against the mean of the individuals'
+//! (`landmark_agreement.csv`).
+//!
+//! - `ams`, `choana`: found on the average's median-mask stack by the same
+//!   label-map landmark finder as for the subjects (the normalised frame has
+//!   the orientation of LPS, so the finder applies unchanged); every
+//!   individual has them at (0, 0, 0) and (0, 60, 0) by construction.
+//! - `branch_right`, `branch_left` per slice: the main branch point of the
+//!   average's labelled slice against the mean of the individuals' main
+//!   branch points at that position (subjects that have one).
+
+use crate::align::landmarks::from_label_mask;
+use crate::prep::AirwayMask;
+use crate::skeleton::SkeletonParams;
+use crate::skeleton::label::Side;
+use crate::skeleton::stack::{SliceSkeleton, label_classes, slice_geometry};
+use crate::slice::SliceStack;
+use crate::template::slice_key;
+use ndarray::Axis;
+use std::collections::BTreeMap;
+
+/// One row of `landmark_agreement.csv`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AgreementRow {
+    /// `ams`, `choana`, `branch_right`, `branch_left`.
+    pub name: String,
+    /// Slice position (mm, normalised), the mean's y for AMS and choana.
+    pub y_mm: f64,
+    /// On the average: x, y, z (mm, normalised).
+    pub average: [f64; 3],
+    /// Mean of the individuals: x, y, z.
+    pub mean: [f64; 3],
+    /// Subjects in the mean.
+    pub n: usize,
+}
+
+impl AgreementRow {
+    /// Euclidean distance, mm.
+    pub fn distance_mm(&self) -> f64 {
+        (0..3)
+            .map(|i| (self.average[i] - self.mean[i]).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    }
+}
+
+/// Landmark agreement of an average stack with its subjects.
+pub fn agreement(
+    average: &SliceStack,
+    subjects: &[&[SliceSkeleton]],
+    skeleton: &SkeletonParams,
+) -> (Vec<AgreementRow>, Vec<String>) {
+    let mut rows = Vec::new();
+    let mut warnings = Vec::new();
+    let mask = AirwayMask {
+        classes: average.to_volume(),
+    };
+    match from_label_mask(&mask) {
+        Ok(lm) => {
+            for (name, found, expected) in [
+                ("ams", lm.ams, [0.0, 0.0, 0.0]),
+                ("choana", lm.choana, [0.0, 60.0, 0.0]),
+            ] {
+                rows.push(AgreementRow {
+                    name: name.into(),
+                    y_mm: expected[1],
+                    average: found,
+                    mean: expected,
+                    n: subjects.len(),
+                });
+            }
+        }
+        Err(e) => warnings.push(format!("average: no AMS/choana found on the average: {e}")),
+    }
+    let g = slice_geometry(average);
+    let spacing = average.spacing_mm;
+    // Individuals' branch points by (slice, side).
+    let mut ind: BTreeMap<(i64, Side), Vec<[f64; 2]>> = BTreeMap::new();
+    for s in subjects {
+        for sl in s.iter() {
+            for (side, b) in &sl.branch_points {
+                ind.entry((slice_key(sl.y_mm, spacing), *side))
+                    .or_default()
+                    .push(*b);
+            }
+        }
+    }
+    for j in 0..average.len() {
+        let y = average.y_mm(j);
+        let c = average.classes.index_axis(Axis(1), j);
+        let Ok((sk, _)) = label_classes(c, &g, y, skeleton) else {
+            continue;
+        };
+        for (side, b) in &sk.branch_points {
+            let name = match side {
+                Side::Right => "branch_right",
+                Side::Left => "branch_left",
+                Side::Common => continue,
+            };
+            let Some(pts) = ind.get(&(slice_key(y, spacing), *side)) else {
+                continue;
+            };
+            let n = pts.len();
+            let m = pts
+                .iter()
+                .fold([0.0, 0.0], |a, p| [a[0] + p[0] / n as f64, a[1] + p[1] / n as f64]);
+            rows.push(AgreementRow {
+                name: name.into(),
+                y_mm: y,
+                average: [b[0], y, b[1]],
+                mean: [m[0], y, m[1]],
+                n,
+            });
+        }
+    }
+    (rows, warnings)
+}
