@@ -11,6 +11,7 @@
 //!   pixel curves between them, with spur pruning by length in mm.
 //! - [`label`]: right / left / common side split and the passage labels
 //!   (inferior, middle, superior, common) of every mask pixel.
+//! - [`stack`]: the labels of every slice of a coronal slice stack.
 //!
 //! # Array contract
 //! Images are [`crate::volume::Image`]s indexed `[[i, j]]`. For thinning the
@@ -24,6 +25,7 @@
 
 pub mod graph;
 pub mod label;
+pub mod stack;
 pub mod thin;
 
 use serde::{Deserialize, Serialize};
@@ -34,6 +36,7 @@ pub use label::{
     CavityLabels, LabelWarning, Passage, Side, SideLabels, SliceLabels, label_passages,
     label_slice, split_sides,
 };
+pub use stack::{label_stack, label_stack_slice, slice_geometry, slice_images};
 pub use thin::thin;
 
 /// Which thinning algorithm to run.

@@ -240,6 +240,108 @@ pub fn slice(
     })
 }
 
+/// Samples a code volume (e.g. the phantom's per-voxel passage codes) on the
+/// pixel grid of `stack` (same slices, same pixels), through `alignment`.
+///
+/// Codes are categories, not numbers, so they are not interpolated: each
+/// pixel takes the non-zero code with the largest trilinear weight among
+/// the eight voxels around it (a weighted majority vote, ties to the lower
+/// code) when the non-zero codes together weigh ≥ 0.5 — the rule the stack's
+/// own classes follow — and 0 otherwise. A code volume that is non-zero
+/// exactly where the mask is airway therefore gives a code at every airway
+/// pixel of a stack sliced from that mask.
+///
+/// Array contract: `codes` is on its scan grid (any geometry); the result is
+/// `[[ix, iy, iz]]` with the shape of `stack.classes`.
+pub fn sample_codes(
+    codes: &crate::volume::Volume<u8>,
+    alignment: &Alignment,
+    stack: &SliceStack,
+) -> Array3<u8> {
+    let g = codes.geometry;
+    let inv = g.directions.try_inverse().expect("geometry is invertible");
+    let (nx, ny, nz) = stack.classes.dim();
+    let dims = codes.data.dim();
+    let slices: Vec<Array2<u8>> = (0..ny)
+        .into_par_iter()
+        .map(|iy| {
+            let mut img = Array2::<u8>::zeros((nx, nz));
+            for ix in 0..nx {
+                for iz in 0..nz {
+                    let p = Point::<Normalised>::new(
+                        stack.origin_mm[0] + ix as f64 * stack.pixel_mm,
+                        stack.y_mm(iy),
+                        stack.origin_mm[2] + iz as f64 * stack.pixel_mm,
+                    );
+                    let w = alignment.normalised_to_lps(&p);
+                    let f = inv * (w.mm - g.origin);
+                    img[[ix, iz]] = sample_vote(&codes.data, dims, [f.x, f.y, f.z]);
+                }
+            }
+            img
+        })
+        .collect();
+    let mut out = Array3::<u8>::zeros((nx, ny, nz));
+    for (iy, s) in slices.into_iter().enumerate() {
+        out.index_axis_mut(Axis(1), iy).assign(&s);
+    }
+    out
+}
+
+/// Weighted majority of the non-zero codes of the eight voxels around the
+/// continuous index `f` (see [`sample_codes`]).
+fn sample_vote(data: &Array3<u8>, dims: (usize, usize, usize), f: [f64; 3]) -> u8 {
+    let base = f.map(|v| v.floor());
+    let n = [dims.0 as f64, dims.1 as f64, dims.2 as f64];
+    if (0..3).any(|a| base[a] < -1.0 || base[a] >= n[a]) {
+        return 0;
+    }
+    let t = [f[0] - base[0], f[1] - base[1], f[2] - base[2]];
+    let mut votes: [(u8, f64); 8] = [(0, 0.0); 8];
+    let mut used = 0;
+    let mut total = 0.0;
+    for c in 0..8 {
+        let o = [c & 1, (c >> 1) & 1, (c >> 2) & 1];
+        let idx = [
+            base[0] + o[0] as f64,
+            base[1] + o[1] as f64,
+            base[2] + o[2] as f64,
+        ];
+        if (0..3).any(|a| idx[a] < 0.0 || idx[a] >= n[a]) {
+            continue;
+        }
+        let v = data[[idx[0] as usize, idx[1] as usize, idx[2] as usize]];
+        if v == 0 {
+            continue;
+        }
+        let weight = (0..3)
+            .map(|a| if o[a] == 1 { t[a] } else { 1.0 - t[a] })
+            .product::<f64>();
+        total += weight;
+        match votes[..used].iter_mut().find(|(code, _)| *code == v) {
+            Some(e) => e.1 += weight,
+            None => {
+                votes[used] = (v, weight);
+                used += 1;
+            }
+        }
+    }
+    if total < 0.5 {
+        return 0;
+    }
+    votes[..used]
+        .iter()
+        .copied()
+        .fold((0u8, f64::NEG_INFINITY), |best, (code, w)| {
+            if w > best.1 || (w == best.1 && code < best.0) {
+                (code, w)
+            } else {
+                best
+            }
+        })
+        .0
+}
+
 /// Trilinear interpolation of the class indicators at continuous index `f`.
 fn sample_class(data: &Array3<u8>, dims: (usize, usize, usize), f: [f64; 3]) -> u8 {
     let base = f.map(|v| v.floor());
@@ -276,4 +378,74 @@ fn sample_class(data: &Array3<u8>, dims: (usize, usize, usize), f: [f64; 3]) -> 
         }
     }
     best as u8
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::align::{Landmarks, Plane};
+    use crate::volume::{Geometry, Volume};
+
+    /// An unscaled alignment (AMS at the LPS origin, choana 60 mm posterior)
+    /// and a block mask whose code volume has two codes split at z = 4.5.
+    #[test]
+    fn codes_are_sampled_where_the_mask_is_airway() {
+        let lm = Landmarks {
+            ams: [0.0, 0.0, 0.0],
+            choana: [0.0, 60.0, 0.0],
+            midsagittal: Plane {
+                point: [0.0, 0.0, 0.0],
+                normal: [1.0, 0.0, 0.0],
+            },
+        };
+        let a = Alignment::from_landmarks(&lm, 60.0).unwrap();
+        let g = Geometry::from_spacing([1.0, 1.0, 1.0], [-5.0, 0.0, 0.0]).unwrap();
+        let dims = (11, 20, 10);
+        let classes = Array3::from_shape_fn(dims, |(i, j, k)| {
+            u8::from((2..=8).contains(&i) && (3..=15).contains(&j) && (1..=8).contains(&k))
+        });
+        let codes = Array3::from_shape_fn(dims, |(i, j, k)| {
+            if classes[[i, j, k]] == 0 {
+                0
+            } else if k <= 4 {
+                11
+            } else {
+                13
+            }
+        });
+        let mask = AirwayMask {
+            classes: Volume {
+                data: classes,
+                geometry: g,
+            },
+        };
+        let params = SliceParams {
+            spacing_mm: 1.0,
+            pixel_mm: 0.5,
+            x_range_mm: [-6.0, 6.0],
+            z_range_mm: [-1.0, 10.0],
+        };
+        let stack = slice(&mask, &a, &params).unwrap();
+        let sampled = sample_codes(
+            &Volume {
+                data: codes,
+                geometry: g,
+            },
+            &a,
+            &stack,
+        );
+        assert_eq!(sampled.dim(), stack.classes.dim());
+        let mut n = [0usize; 2];
+        for ((ix, iy, iz), &c) in sampled.indexed_iter() {
+            assert_eq!(c != 0, stack.classes[[ix, iy, iz]] != 0, "({ix},{iy},{iz})");
+            let z = stack.origin_mm[2] + iz as f64 * stack.pixel_mm;
+            if c != 0 {
+                // Majority: below the split plane 11, above it 13; on it (z = 4.5) a tie, the lower code.
+                let want = if z <= 4.5 { 11 } else { 13 };
+                assert_eq!(c, want, "z = {z}");
+                n[(c == 13) as usize] += 1;
+            }
+        }
+        assert!(n[0] > 100 && n[1] > 100, "{n:?}");
+    }
 }
