@@ -287,3 +287,58 @@ fn nasopharynx_slices_and_cavity_labels_set_the_side() {
     let e = label_slice(&slice, Some(&small), false, &CavityLabels::default(), &p).unwrap_err();
     assert!(e.to_string().contains("cavity label image"), "{e}");
 }
+
+#[test]
+fn a_bulge_of_one_passage_is_not_a_main_branch_point() {
+    // A single slit-like passage with a lateral bulge: thinning leaves a spur
+    // into the bulge (longer than the pruning length), so the skeleton has a
+    // three-way junction, but the spur ends at the wall: no middle meatus.
+    let rows = owned(&[
+        "..........",
+        "......###.",
+        "......###.",
+        "......###.",
+        "......###.",
+        "......###.",
+        "..#######.",
+        "..#######.",
+        "..#######.",
+        "..#######.",
+        "..#######.",
+        "......###.",
+        "......###.",
+        "......###.",
+        "......###.",
+        "......###.",
+        "..........",
+    ]);
+    let (mask, _) = image(&rows, -10.5);
+    let r = label_passages(&mask, Side::Right, &SkeletonParams::default()).unwrap();
+    eprintln!("{}", render(&r.passage, Some(&r.skeleton)));
+    let junctions = r
+        .graph
+        .nodes_of(rhinomorph::skeleton::NodeKind::Branch)
+        .filter(|(_, n)| n.curves.len() >= 3)
+        .count();
+    assert!(junctions >= 1, "the drawing must give a three-way junction");
+    assert_eq!(
+        r.warning,
+        Some(LabelWarning::NoBranchPoint { side: Side::Right })
+    );
+    // A long thin meatus leaving the same passage is a main branch point.
+    let wide: Vec<String> = rows
+        .iter()
+        .enumerate()
+        .map(|(j, r)| {
+            if j == 8 {
+                "##################".to_string()
+            } else {
+                format!("........{r}")
+            }
+        })
+        .collect();
+    let (mask, _) = image(&wide, -18.5);
+    let r = label_passages(&mask, Side::Right, &SkeletonParams::default()).unwrap();
+    eprintln!("{}", render(&r.passage, Some(&r.skeleton)));
+    assert!(r.warning.is_none() && r.main_branch_point.is_some());
+}

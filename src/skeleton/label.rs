@@ -23,8 +23,14 @@
 //!   the one whose *third-largest arm* is longest (an arm is all skeleton
 //!   reachable through one of its curves without passing the point): the
 //!   junction that is most genuinely three-way. Spur junctions have one short
-//!   arm and lose. Its three branches are its curves with the three largest
-//!   arms; further curves there are labelled like any other curve.
+//!   arm and lose. Only junctions with three arms that reach farther from the
+//!   point than its distance to the airway wall plus
+//!   [`SkeletonParams::branch_min_excess_mm`] compete: a bulge of a single
+//!   passage leaves a spur that ends at the wall, and on real scans such
+//!   spurs (longer than the pruning length) otherwise made a slit's bulge or
+//!   a floor corner the "main branch point" and mislabelled the side. Its
+//!   three branches are its curves with the three largest arms; further
+//!   curves there are labelled like any other curve.
 //! - **Cut**: a branch keeps its pixels farther than `branch_cut_mm` from the
 //!   branch point; a branch with no pixel that far is used uncut. Skeleton
 //!   pixels within the cut radius are labelled by the pixel growth.
@@ -315,7 +321,7 @@ pub fn label_passages(
     if side == Side::Common || !mask.data.iter().any(|&b| b) {
         return all_common(None);
     }
-    let Some(main) = main_branch_point(&graph) else {
+    let Some(main) = main_branch_point(&graph, mask, params.branch_min_excess_mm) else {
         return all_common(Some(LabelWarning::NoBranchPoint { side }));
     };
     let centre = graph.nodes[main].pixel;
@@ -475,18 +481,30 @@ fn mirror_image(mask: &Image<bool>) -> Image<bool> {
     }
 }
 
-/// The branch point whose third-largest arm is longest (ties: lowest index).
-fn main_branch_point(graph: &SkeletonGraph) -> Option<usize> {
+/// The branch point whose third-largest arm is longest (ties: lowest index),
+/// among those with three *genuine* arms: arms that reach farther from the
+/// point than the distance from the point to the airway wall plus
+/// `min_excess_mm` (see [`SkeletonParams::branch_min_excess_mm`]).
+fn main_branch_point(
+    graph: &SkeletonGraph,
+    mask: &Image<bool>,
+    min_excess_mm: f64,
+) -> Option<usize> {
     let mut best: Option<(f64, usize)> = None;
     for (n, node) in graph.nodes_of(NodeKind::Branch) {
         if node.curves.len() < 3 {
             continue;
         }
+        let wall = wall_distance_mm(mask, node.pixel);
         let mut arms: Vec<f64> = node
             .curves
             .iter()
+            .filter(|&&c| arm_reach_mm(graph, &mask.geometry, n, c) > wall + min_excess_mm)
             .map(|&c| arm_length(graph, n, c))
             .collect();
+        if arms.len() < 3 {
+            continue;
+        }
         arms.sort_by(|a, b| b.total_cmp(a));
         let score = arms[2];
         if best.is_none_or(|(s, _)| score > s) {
@@ -496,14 +514,57 @@ fn main_branch_point(graph: &SkeletonGraph) -> Option<usize> {
     best.map(|(_, n)| n)
 }
 
-/// Total length (mm) of the skeleton reachable from node `n` through curve
-/// `c` without passing `n` again.
-fn arm_length(graph: &SkeletonGraph, n: usize, c: usize) -> f64 {
+/// Distance (mm) from pixel `p` to the nearest background pixel of `mask`
+/// (pixels outside the image are background): the local half-width of the
+/// airway. Searched in square rings of growing size around `p`.
+fn wall_distance_mm(mask: &Image<bool>, p: [usize; 2]) -> f64 {
+    let g = &mask.geometry;
+    let (n0, n1) = mask.data.dim();
+    let smallest = g
+        .directions
+        .singular_values()
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    let mut best = f64::INFINITY;
+    let mut k: isize = 1;
+    while (k as f64 - 1.0) * smallest <= best {
+        for dj in -k..=k {
+            for di in -k..=k {
+                if di.abs() != k && dj.abs() != k {
+                    continue;
+                }
+                let (a, b) = (p[0] as isize + di, p[1] as isize + dj);
+                let outside = a < 0 || b < 0 || a as usize >= n0 || b as usize >= n1;
+                if outside || !mask.data[[a as usize, b as usize]] {
+                    let d = (g.directions * nalgebra::Vector2::new(di as f64, dj as f64)).norm();
+                    best = best.min(d);
+                }
+            }
+        }
+        k += 1;
+    }
+    best
+}
+
+/// Largest distance (mm) from node `n`'s pixel to a pixel of the arm through
+/// curve `c` (all skeleton reachable through `c` without passing `n`).
+fn arm_reach_mm(graph: &SkeletonGraph, g: &Geometry2, n: usize, c: usize) -> f64 {
+    let centre = graph.nodes[n].pixel;
+    arm_curves(graph, n, c)
+        .iter()
+        .flat_map(|&d| graph.curves[d].pixels.iter())
+        .map(|&q| pixel_distance_mm(g, q, centre))
+        .fold(0.0, f64::max)
+}
+
+/// Curves of the arm of node `n` through curve `c`.
+fn arm_curves(graph: &SkeletonGraph, n: usize, c: usize) -> Vec<usize> {
     let mut seen_curve = vec![false; graph.curves.len()];
     let mut seen_node = vec![false; graph.nodes.len()];
     seen_node[n] = true;
     seen_curve[c] = true;
-    let mut total = graph.curves[c].length_mm;
+    let mut out = vec![c];
     let mut stack: Vec<usize> = [graph.curves[c].start, graph.curves[c].end]
         .into_iter()
         .flatten()
@@ -519,7 +580,7 @@ fn arm_length(graph: &SkeletonGraph, n: usize, c: usize) -> f64 {
                 continue;
             }
             seen_curve[d] = true;
-            total += graph.curves[d].length_mm;
+            out.push(d);
             for k in [graph.curves[d].start, graph.curves[d].end]
                 .into_iter()
                 .flatten()
@@ -530,7 +591,16 @@ fn arm_length(graph: &SkeletonGraph, n: usize, c: usize) -> f64 {
             }
         }
     }
-    total
+    out
+}
+
+/// Total length (mm) of the skeleton reachable from node `n` through curve
+/// `c` without passing `n` again.
+fn arm_length(graph: &SkeletonGraph, n: usize, c: usize) -> f64 {
+    arm_curves(graph, n, c)
+        .iter()
+        .map(|&d| graph.curves[d].length_mm)
+        .sum()
 }
 
 #[derive(PartialEq)]

@@ -79,6 +79,15 @@ pub struct SkeletonParams {
     /// The three branches at the main branch point are cut at this distance
     /// from it before the inferior/middle rules are applied (paper: r = 3 mm).
     pub branch_cut_mm: f64,
+    /// A branch point is a main-branch-point candidate only when three of
+    /// its arms reach farther from it than its distance to the airway wall
+    /// (the local half-width) plus this, in mm. The paper is silent; a spur
+    /// from a bulge of one passage ends at the wall and fails, a meatus
+    /// leaving the passage passes. 1 mm (four 0.25 mm slice pixels) is a
+    /// margin for the staircase of the pixel wall; on the NasalSeg slices it
+    /// removed the branch points that sat on bulges and floor corners
+    /// (`examples/passages_real.rs`, README). 0 still applies the wall test.
+    pub branch_min_excess_mm: f64,
 }
 
 impl Default for SkeletonParams {
@@ -87,6 +96,7 @@ impl Default for SkeletonParams {
             method: Method::Skimage,
             prune_spur_mm: 1.0,
             branch_cut_mm: 3.0,
+            branch_min_excess_mm: 1.0,
         }
     }
 }
@@ -109,6 +119,7 @@ impl SkeletonParams {
         };
         check("prune_spur_mm", self.prune_spur_mm, false)?;
         check("branch_cut_mm", self.branch_cut_mm, true)?;
+        check("branch_min_excess_mm", self.branch_min_excess_mm, false)?;
         Ok(())
     }
 }
