@@ -20,10 +20,12 @@ use rhinomorph::slice::{self, SliceParams};
 use std::path::PathBuf;
 
 /// Regions of y (normalised frame, mm): name and [from, to).
-const REGIONS: [(&str, f64, f64); 5] = [
+const REGIONS: [(&str, f64, f64); 7] = [
     ("vestibule  y < 0", f64::NEG_INFINITY, 0.0),
     ("valve   0 ≤ y < 15", 0.0, 15.0),
-    ("turbinate 15 ≤ y < 45", 15.0, 45.0),
+    ("turbinate 15 ≤ y < 25", 15.0, 25.0),
+    ("turbinate 25 ≤ y < 35", 25.0, 35.0),
+    ("turbinate 35 ≤ y < 45", 35.0, 45.0),
     ("posterior 45 ≤ y < 60", 45.0, 60.0),
     ("nasophar. y ≥ 60", 60.0, f64::INFINITY),
 ];
@@ -50,6 +52,8 @@ fn main() -> anyhow::Result<()> {
     let params = SkeletonParams::default();
     // counts[region][side] = (slices with pixels on that side, with a branch point)
     let mut counts = [[(0usize, 0usize); 2]; REGIONS.len()];
+    // Turbinate-region sides without a branch point: (all, broken skeleton).
+    let mut misses = (0usize, 0usize);
     let t0 = std::time::Instant::now();
     for p in &paths {
         let id: String = p
@@ -87,9 +91,13 @@ fn main() -> anyhow::Result<()> {
                 counts[r][k].1 += hit;
                 mine[k].0 += 1;
                 mine[k].1 += hit;
-                if r == 2 {
+                if (2..=4).contains(&r) {
                     turb[k].0 += 1;
                     turb[k].1 += hit;
+                    if hit == 0 {
+                        misses.0 += 1;
+                        misses.1 += (s.graph.components > 1) as usize;
+                    }
                 }
             }
         }
@@ -156,6 +164,12 @@ fn main() -> anyhow::Result<()> {
         cell(total[0]),
         cell(total[1]),
         cell((total[0].0 + total[1].0, total[0].1 + total[1].1))
+    );
+    println!(
+        "turbinate region: {} sides without a branch point, {} of them ({:.0} %) with a broken (multi-component) skeleton",
+        misses.0,
+        misses.1,
+        100.0 * misses.1 as f64 / misses.0.max(1) as f64
     );
     Ok(())
 }
