@@ -110,10 +110,10 @@ fn main() -> anyhow::Result<()> {
             pct(turb[0]),
             pct(turb[1])
         );
-        // PASSAGES_ALL=P029 also writes every slice of P029 in the turbinate region.
+        // PASSAGES_ALL=P029 writes a figure of every slice of P029.
         let all = std::env::var("PASSAGES_ALL").is_ok_and(|v| v == id);
         let ys: Vec<f64> = if all {
-            (15..45).map(f64::from).collect()
+            (0..stack.len()).map(|i| stack.y_mm(i)).collect()
         } else if FIGURE_SUBJECTS.contains(&id.as_str()) {
             FIGURE_Y_MM.to_vec()
         } else {
@@ -128,7 +128,7 @@ fn main() -> anyhow::Result<()> {
                     title: format!("{id}, y = {:.0} mm (normalised frame)", stack.y_mm(i)),
                     branch_cut_mm: Some(params.branch_cut_mm),
                 };
-                let stem = figures.join(format!("{id}_y{:02.0}", stack.y_mm(i)));
+                let stem = figures.join(format!("{id}_y{:03.0}", stack.y_mm(i)));
                 save_svg_png(&stem, &fig)?;
             }
         }
