@@ -2,6 +2,7 @@
 
 pub mod feature_histogram;
 pub mod overlap_figure;
+pub mod passage_figure;
 pub mod plot;
 pub mod stack_sheet;
 pub mod table;
