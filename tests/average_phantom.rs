@@ -61,13 +61,20 @@ fn percentile(v: &mut [f64], q: f64) -> f64 {
 }
 
 fn check(o: &AverageOutcome, s: &AverageStudy, written: &[cohort::Written]) {
-    assert!(o.failed.is_empty(), "{:?}", o.failed.first().map(|f| &f.reason));
+    assert!(
+        o.failed.is_empty(),
+        "{:?}",
+        o.failed.first().map(|f| &f.reason)
+    );
     // Area of the average within the population's p10–p90.
     let subj: Vec<BTreeMap<i64, usize>> = o.prepared.iter().map(|p| areas(&p.stack_path)).collect();
     let avg = areas(&s.out.join("stacks").join("average.nrrd"));
     let (mut inside, mut total) = (0, 0);
     for (k, a) in &avg {
-        let mut v: Vec<f64> = subj.iter().map(|m| *m.get(k).unwrap_or(&0) as f64).collect();
+        let mut v: Vec<f64> = subj
+            .iter()
+            .map(|m| *m.get(k).unwrap_or(&0) as f64)
+            .collect();
         if v.iter().filter(|x| **x > 0.0).count() < v.len() / 2 {
             continue; // a position most subjects do not reach
         }
@@ -80,14 +87,17 @@ fn check(o: &AverageOutcome, s: &AverageStudy, written: &[cohort::Written]) {
         inside += usize::from(ok);
     }
     let share = inside as f64 / total as f64;
-    println!("average area within p10–p90 at {inside} of {total} positions ({:.1} %)", 100.0 * share);
+    println!(
+        "average area within p10–p90 at {inside} of {total} positions ({:.1} %)",
+        100.0 * share
+    );
     assert!(share >= 0.9);
     // Deformation beats rigid.
     let dice = |label: &str| -> BTreeMap<i64, f64> {
         o.overlap
             .iter()
-            .filter(|r| r.0 == label)
-            .filter_map(|r| r.2.map(|v| (slice_key(r.1, 1.0), v.1)))
+            .filter(|r| r.lambda == label)
+            .filter_map(|r| r.overlap.map(|v| (slice_key(r.y_mm, 1.0), v.1)))
             .collect()
     };
     let rigid = dice("rigid");
@@ -97,12 +107,18 @@ fn check(o: &AverageOutcome, s: &AverageStudy, written: &[cohort::Written]) {
         .iter()
         .map(|l| {
             let d = dice(&format!("{l}"));
-            let wins = d.iter().filter(|(k, v)| rigid.get(*k).is_some_and(|r| *v > r)).count();
+            let wins = d
+                .iter()
+                .filter(|(k, v)| rigid.get(*k).is_some_and(|r| *v > r))
+                .count();
             (l, wins, d.len())
         })
         .max_by_key(|x| x.1)
         .unwrap();
-    println!("best λ = {}: Dice above rigid at {} of {} positions", best.0, best.1, best.2);
+    println!(
+        "best λ = {}: Dice above rigid at {} of {} positions",
+        best.0, best.1, best.2
+    );
     assert!(best.1 as f64 >= 0.8 * best.2 as f64);
     // Features matched on subjects without built-in anomalies.
     let plain: Vec<&str> = written
@@ -110,7 +126,11 @@ fn check(o: &AverageOutcome, s: &AverageStudy, written: &[cohort::Written]) {
         .filter(|w| w.truth.features.congestion.kind == "none")
         .map(|w| w.spec.id.as_str())
         .collect();
-    let rows: Vec<_> = o.features.iter().filter(|r| plain.contains(&r.subject.as_str())).collect();
+    let rows: Vec<_> = o
+        .features
+        .iter()
+        .filter(|r| plain.contains(&r.subject.as_str()))
+        .collect();
     let matched = rows.iter().filter(|r| r.matched()).count();
     println!(
         "features matched: {matched} of {} (subject, side, feature, region) rows on {} plain subjects",
@@ -118,14 +138,28 @@ fn check(o: &AverageOutcome, s: &AverageStudy, written: &[cohort::Written]) {
         plain.len()
     );
     for r in rows.iter().filter(|r| !r.matched()) {
-        println!("  not matched: {} {:?} {} {} ({:.2} of {} slices)", r.subject, r.side, r.feature, r.region, r.matched_fraction, r.slices);
+        println!(
+            "  not matched: {} {:?} {} {} ({:.2} of {} slices)",
+            r.subject, r.side, r.feature, r.region, r.matched_fraction, r.slices
+        );
     }
     assert!(matched as f64 >= 0.9 * rows.len() as f64);
     // Landmark agreement.
     for r in &o.agreement {
         if r.name == "ams" || r.name == "choana" {
-            println!("{}: {:.2} mm", r.name, r.distance_mm());
-            assert!(r.distance_mm() <= 1.5, "{} {:.2} mm", r.name, r.distance_mm());
+            println!(
+                "{}: {:.2} mm (average at {:.2?}, mean {:.2?})",
+                r.name,
+                r.distance_mm(),
+                r.average,
+                r.mean
+            );
+            assert!(
+                r.distance_mm() <= 1.5,
+                "{} {:.2} mm",
+                r.name,
+                r.distance_mm()
+            );
         }
     }
     let branch: Vec<f64> = o
@@ -135,7 +169,10 @@ fn check(o: &AverageOutcome, s: &AverageStudy, written: &[cohort::Written]) {
         .map(|r| r.distance_mm())
         .collect();
     let mean = branch.iter().sum::<f64>() / branch.len().max(1) as f64;
-    println!("branch points: mean distance {mean:.2} mm over {} slice/side pairs", branch.len());
+    println!(
+        "branch points: mean distance {mean:.2} mm over {} slice/side pairs",
+        branch.len()
+    );
     assert!(!branch.is_empty() && mean <= 1.5);
 }
 
@@ -148,7 +185,13 @@ fn average_of_the_synthetic_cohort() {
     for f in ["overlap", "average_sheet", "features_matched"] {
         assert!(s.out.join("figures").join(format!("{f}.png")).exists());
     }
-    for t in ["overlap", "registration", "feature_matching", "landmark_agreement", "control_points"] {
+    for t in [
+        "overlap",
+        "registration",
+        "feature_matching",
+        "landmark_agreement",
+        "control_points",
+    ] {
         assert!(s.out.join("tables").join(format!("{t}.csv")).exists());
     }
 }
@@ -156,12 +199,28 @@ fn average_of_the_synthetic_cohort() {
 #[test]
 fn average_is_identical_with_one_and_two_threads() {
     let dir = tempfile::tempdir().unwrap();
-    let (s, _) = study(dir.path(), 4, vec![10.0]);
+    let (mut s, _) = study(dir.path(), 4, vec![10.0]);
+    // One bad subject (a truncated file) must not sink the study.
+    let bad = dir.path().join("BAD_seg.nrrd");
+    let good = std::fs::read(&s.subjects[0].1).unwrap();
+    std::fs::write(&bad, &good[..good.len() / 2]).unwrap();
+    s.subjects.push(("BAD".into(), bad));
     let run_in = |threads: usize, out: &str| {
         let mut s = s.clone();
         s.out = dir.path().join(out);
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        pool.install(|| run(&s)).unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let o = pool.install(|| run(&s)).unwrap();
+        assert_eq!(o.prepared.len(), 4);
+        assert_eq!(o.failed.len(), 1);
+        assert_eq!(o.failed[0].id, "BAD");
+        assert!(
+            o.failed[0].reason.contains("BAD_seg.nrrd"),
+            "{}",
+            o.failed[0].reason
+        );
         std::fs::read(s.out.join("stacks").join("average.nrrd")).unwrap()
     };
     let a = run_in(1, "one");

@@ -100,7 +100,10 @@ fn setup(outlier_share: f64, seed: u64, resample: bool) -> (TemplatePoints, Vec<
     for _ in 0..n_out {
         target.push([rng.random_range(-16.0..4.0), rng.random_range(-22.0..20.0)]);
     }
-    (TemplatePoints::new(&control_points(&cs), template, 2.0), target)
+    (
+        TemplatePoints::new(&control_points(&cs), template, 2.0),
+        target,
+    )
 }
 
 /// Mean error of the fitted spline against the true warp at every template

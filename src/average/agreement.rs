@@ -102,9 +102,9 @@ pub fn agreement(
                 continue;
             };
             let n = pts.len();
-            let m = pts
-                .iter()
-                .fold([0.0, 0.0], |a, p| [a[0] + p[0] / n as f64, a[1] + p[1] / n as f64]);
+            let m = pts.iter().fold([0.0, 0.0], |a, p| {
+                [a[0] + p[0] / n as f64, a[1] + p[1] / n as f64]
+            });
             rows.push(AgreementRow {
                 name: name.into(),
                 y_mm: y,

@@ -59,7 +59,12 @@ impl Default for FeatureParams {
 }
 
 /// The four features of a side.
-pub const FEATURES: [&str; 4] = ["branch_point", "inferior_meatus", "middle_meatus", "superior"];
+pub const FEATURES: [&str; 4] = [
+    "branch_point",
+    "inferior_meatus",
+    "middle_meatus",
+    "superior",
+];
 
 fn passage_of(feature: &str) -> Option<Passage> {
     match feature {
@@ -162,7 +167,8 @@ fn slice_matches(
                             s.points.iter().any(|q| {
                                 q.side == side
                                     && q.passage == pas
-                                    && (q.xz[0] - y[0]).hypot(q.xz[1] - y[1]) <= p.curve_tolerance_mm
+                                    && (q.xz[0] - y[0]).hypot(q.xz[1] - y[1])
+                                        <= p.curve_tolerance_mm
                             })
                         })
                         .count();

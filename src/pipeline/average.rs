@@ -63,6 +63,19 @@ pub struct Failed {
     pub reason: String,
 }
 
+/// One row of `overlap.csv`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OverlapRow {
+    /// `lambda` column: the λ, `rigid` or `none`.
+    pub lambda: String,
+    /// Slice position, mm.
+    pub y_mm: f64,
+    /// (Jaccard, pooled pairwise Dice), undefined with fewer than two subjects.
+    pub overlap: Option<(f64, f64)>,
+    /// Subjects warped there.
+    pub n: u32,
+}
+
 /// What the average produced.
 pub struct AverageOutcome {
     /// Subjects used, in study order.
@@ -78,7 +91,7 @@ pub struct AverageOutcome {
     /// Coverage at the study's λ (final template).
     pub coverage: Coverage,
     /// Overlap rows: (lambda label, y_mm, jaccard, dice, n).
-    pub overlap: Vec<(String, f64, Option<(f64, f64)>, u32)>,
+    pub overlap: Vec<OverlapRow>,
     /// Mean true AMS–choana distance of the subjects used, mm.
     pub mean_ams_choana_mm: f64,
     /// Warnings (subject / slice named).
@@ -291,7 +304,12 @@ pub fn run(study: &AverageStudy) -> anyhow::Result<AverageOutcome> {
                 .sum::<usize>()
         );
         for j in 0..cov.y_mm.len() {
-            overlap.push((d.label(), cov.y_mm[j], cov.overlap(j), cov.subjects[j]));
+            overlap.push(OverlapRow {
+                lambda: d.label(),
+                y_mm: cov.y_mm[j],
+                overlap: cov.overlap(j),
+                n: cov.subjects[j],
+            });
         }
         if d == main_def {
             main = Some((pass, cov));
@@ -350,10 +368,7 @@ pub fn run(study: &AverageStudy) -> anyhow::Result<AverageOutcome> {
         })
         .collect();
     let mut avg = template_stack(&template, &medoid_stack);
-    avg.classes = coverage.median(
-        study.average.median_fraction,
-        study.average.filter_sigma_mm,
-    );
+    avg.classes = coverage.median(study.average.median_fraction, study.average.filter_sigma_mm);
     let sk: Vec<&[SliceSkeleton]> = prepared.iter().map(|p| p.skeleton.as_slice()).collect();
     let (agreement, w) = crate::average::agreement::agreement(&avg, &sk, &study.skeleton);
     warnings.extend(w);
@@ -423,8 +438,11 @@ fn write_outputs(
     )?;
     // Figures.
     let mut curves: Vec<OverlapCurve> = Vec::new();
-    for (label, y, ov, _) in &o.overlap {
-        let Some((jac, dice)) = ov else { continue };
+    for r in &o.overlap {
+        let (y, label) = (&r.y_mm, &r.lambda);
+        let Some((jac, dice)) = &r.overlap else {
+            continue;
+        };
         let name = match label.as_str() {
             "rigid" | "none" => label.clone(),
             l => format!("λ = {l}"),
@@ -475,22 +493,26 @@ fn write_outputs(
     Ok(())
 }
 
-fn overlap_table(rows: &[(String, f64, Option<(f64, f64)>, u32)]) -> Table {
+fn overlap_table(rows: &[OverlapRow]) -> Table {
     Table::new("overlap")
         .with(
             "lambda",
-            rows.iter().map(|r| r.0.clone()).collect::<Vec<_>>(),
+            rows.iter().map(|r| r.lambda.clone()).collect::<Vec<_>>(),
         )
-        .with("y_mm", rows.iter().map(|r| r.1).collect::<Vec<_>>())
+        .with("y_mm", rows.iter().map(|r| r.y_mm).collect::<Vec<_>>())
         .with(
             "jaccard",
-            rows.iter().map(|r| r.2.map(|v| v.0)).collect::<Vec<_>>(),
+            rows.iter()
+                .map(|r| r.overlap.map(|v| v.0))
+                .collect::<Vec<_>>(),
         )
         .with(
             "dice",
-            rows.iter().map(|r| r.2.map(|v| v.1)).collect::<Vec<_>>(),
+            rows.iter()
+                .map(|r| r.overlap.map(|v| v.1))
+                .collect::<Vec<_>>(),
         )
-        .with("n", rows.iter().map(|r| r.3 as i64).collect::<Vec<_>>())
+        .with("n", rows.iter().map(|r| r.n as i64).collect::<Vec<_>>())
 }
 
 fn registration_table(o: &AverageOutcome, study: &AverageStudy) -> Table {
@@ -587,16 +609,31 @@ fn side_name(s: crate::skeleton::label::Side) -> &'static str {
 
 fn feature_table(rows: &[crate::average::features::FeatureRow]) -> Table {
     Table::new("feature_matching")
-        .with("subject", rows.iter().map(|r| r.subject.clone()).collect::<Vec<_>>())
-        .with("side", rows.iter().map(|r| side_name(r.side)).collect::<Vec<_>>())
-        .with("feature", rows.iter().map(|r| r.feature).collect::<Vec<_>>())
-        .with("region", rows.iter().map(|r| r.region.clone()).collect::<Vec<_>>())
+        .with(
+            "subject",
+            rows.iter().map(|r| r.subject.clone()).collect::<Vec<_>>(),
+        )
+        .with(
+            "side",
+            rows.iter().map(|r| side_name(r.side)).collect::<Vec<_>>(),
+        )
+        .with(
+            "feature",
+            rows.iter().map(|r| r.feature).collect::<Vec<_>>(),
+        )
+        .with(
+            "region",
+            rows.iter().map(|r| r.region.clone()).collect::<Vec<_>>(),
+        )
         .with("slices", rows.iter().map(|r| r.slices).collect::<Vec<_>>())
         .with(
             "matched_fraction",
             rows.iter().map(|r| r.matched_fraction).collect::<Vec<_>>(),
         )
-        .with("matched", rows.iter().map(|r| r.matched()).collect::<Vec<_>>())
+        .with(
+            "matched",
+            rows.iter().map(|r| r.matched()).collect::<Vec<_>>(),
+        )
 }
 
 /// Table-1 style: per side, feature and region, the share of subjects matched.
@@ -612,11 +649,20 @@ fn feature_summary_table(rows: &[crate::average::features::FeatureRow]) -> Table
     }
     let keys: Vec<_> = acc.keys().cloned().collect();
     Table::new("feature_matching_summary")
-        .with("region", keys.iter().map(|k| k.0.clone()).collect::<Vec<_>>())
+        .with(
+            "region",
+            keys.iter().map(|k| k.0.clone()).collect::<Vec<_>>(),
+        )
         .with("side", keys.iter().map(|k| k.1).collect::<Vec<_>>())
         .with("feature", keys.iter().map(|k| k.2).collect::<Vec<_>>())
-        .with("subjects", keys.iter().map(|k| acc[k].0).collect::<Vec<_>>())
-        .with("matched_subjects", keys.iter().map(|k| acc[k].1).collect::<Vec<_>>())
+        .with(
+            "subjects",
+            keys.iter().map(|k| acc[k].0).collect::<Vec<_>>(),
+        )
+        .with(
+            "matched_subjects",
+            keys.iter().map(|k| acc[k].1).collect::<Vec<_>>(),
+        )
         .with(
             "matched_percent",
             keys.iter()
@@ -627,14 +673,29 @@ fn feature_summary_table(rows: &[crate::average::features::FeatureRow]) -> Table
 
 fn agreement_table(rows: &[crate::average::agreement::AgreementRow]) -> Table {
     Table::new("landmark_agreement")
-        .with("name", rows.iter().map(|r| r.name.clone()).collect::<Vec<_>>())
+        .with(
+            "name",
+            rows.iter().map(|r| r.name.clone()).collect::<Vec<_>>(),
+        )
         .with("y_mm", rows.iter().map(|r| r.y_mm).collect::<Vec<_>>())
-        .with("average_x", rows.iter().map(|r| r.average[0]).collect::<Vec<_>>())
-        .with("average_z", rows.iter().map(|r| r.average[2]).collect::<Vec<_>>())
+        .with(
+            "average_x",
+            rows.iter().map(|r| r.average[0]).collect::<Vec<_>>(),
+        )
+        .with(
+            "average_z",
+            rows.iter().map(|r| r.average[2]).collect::<Vec<_>>(),
+        )
         .with("mean_x", rows.iter().map(|r| r.mean[0]).collect::<Vec<_>>())
         .with("mean_z", rows.iter().map(|r| r.mean[2]).collect::<Vec<_>>())
-        .with("distance_mm", rows.iter().map(|r| r.distance_mm()).collect::<Vec<_>>())
-        .with("average_y", rows.iter().map(|r| r.average[1]).collect::<Vec<_>>())
+        .with(
+            "distance_mm",
+            rows.iter().map(|r| r.distance_mm()).collect::<Vec<_>>(),
+        )
+        .with(
+            "average_y",
+            rows.iter().map(|r| r.average[1]).collect::<Vec<_>>(),
+        )
         .with("mean_y", rows.iter().map(|r| r.mean[1]).collect::<Vec<_>>())
         .with("n", rows.iter().map(|r| r.n).collect::<Vec<_>>())
 }

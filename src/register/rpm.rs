@@ -261,13 +261,13 @@ fn softassign(moved: &[[f64; 2]], target: &[[f64; 2]], t: f64, p: &RpmParams) ->
     let mut out_row = vec![kappa; m]; // m_{N+1, i}
     let mut colsum = vec![0.0; m];
     for _ in 0..p.sinkhorn_iterations {
-        for a in 0..n {
+        for (a, oc) in out_col.iter_mut().enumerate() {
             let r = mm.start[a]..mm.start[a + 1];
-            let inv = 1.0 / (mm.val[r.clone()].iter().sum::<f64>() + out_col[a]);
+            let inv = 1.0 / (mm.val[r.clone()].iter().sum::<f64>() + *oc);
             for v in &mut mm.val[r] {
                 *v *= inv;
             }
-            out_col[a] *= inv;
+            *oc *= inv;
         }
         colsum.copy_from_slice(&out_row);
         for (c, v) in mm.col.iter().zip(&mm.val) {
@@ -350,7 +350,10 @@ pub fn register(
     let mut fallback = None;
     let deformation = match (&template.spline, deformation) {
         (Err(e), Deformation::Tps { .. }) => {
-            fallback = Some(format!("registered by `{}`: {e}", template.fallback.label()));
+            fallback = Some(format!(
+                "registered by `{}`: {e}",
+                template.fallback.label()
+            ));
             template.fallback
         }
         (_, d) => d,
@@ -442,13 +445,13 @@ pub fn register(
     let correspondence = (0..n)
         .map(|a| {
             let (cols, vals) = last.row(a);
-            let best = cols
-                .iter()
-                .zip(vals)
-                .fold(None, |b: Option<(u32, f64)>, (&i, &v)| match b {
-                    Some((_, bv)) if bv >= v => b,
-                    _ => Some((i, v)),
-                });
+            let best =
+                cols.iter()
+                    .zip(vals)
+                    .fold(None, |b: Option<(u32, f64)>, (&i, &v)| match b {
+                        Some((_, bv)) if bv >= v => b,
+                        _ => Some((i, v)),
+                    });
             // The outlier class wins when the inlier weights sum below ½.
             let inlier: f64 = vals.iter().sum();
             best.filter(|_| inlier > 0.5).map(|(i, _)| i as usize)

@@ -94,7 +94,7 @@ fn check_spread(c: &[[f64; 2]]) -> Result<(), TpsError> {
     // Smallest eigenvalue of the scatter relative to the largest.
     let disc = (tr * tr / 4.0 - det).max(0.0).sqrt();
     let (big, small) = (tr / 2.0 + disc, tr / 2.0 - disc);
-    if !(big > 0.0) || small <= 1e-10 * big {
+    if big.is_nan() || big <= 0.0 || small <= 1e-10 * big {
         return Err(TpsError::Degenerate(
             "control points are coincident or collinear".into(),
         ));
@@ -334,7 +334,9 @@ pub fn thickness(c: &[[f64; 2]]) -> f64 {
         return 0.0;
     }
     let n = c.len() as f64;
-    let m = c.iter().fold([0.0, 0.0], |s, p| [s[0] + p[0] / n, s[1] + p[1] / n]);
+    let m = c
+        .iter()
+        .fold([0.0, 0.0], |s, p| [s[0] + p[0] / n, s[1] + p[1] / n]);
     let (mut sxx, mut sxz, mut szz) = (0.0, 0.0, 0.0);
     for p in c {
         let (dx, dz) = (p[0] - m[0], p[1] - m[1]);
@@ -344,7 +346,9 @@ pub fn thickness(c: &[[f64; 2]]) -> f64 {
     }
     let tr = sxx + szz;
     let det = sxx * szz - sxz * sxz;
-    (tr / 2.0 - (tr * tr / 4.0 - det).max(0.0).sqrt()).max(0.0).sqrt()
+    (tr / 2.0 - (tr * tr / 4.0 - det).max(0.0).sqrt())
+        .max(0.0)
+        .sqrt()
 }
 
 /// Control points as rows of a K × 2 matrix.

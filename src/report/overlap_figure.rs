@@ -15,6 +15,9 @@ pub struct OverlapCurve {
     pub points: Vec<(f64, f64, f64)>,
 }
 
+/// Picks the plotted value of a (y, jaccard, dice) point.
+type Pick = fn(&(f64, f64, f64)) -> f64;
+
 /// The figure.
 pub struct OverlapFigure {
     /// Title.
@@ -54,7 +57,7 @@ impl Figure for OverlapFigure {
             (0.0, 1.0)
         };
         for (pi, panel) in panels.iter().enumerate() {
-            let (name, pick): (&str, fn(&(f64, f64, f64)) -> f64) = if pi == 0 {
+            let (name, pick): (&str, Pick) = if pi == 0 {
                 ("pooled pairwise Dice", |p| p.2)
             } else {
                 ("Jaccard (covered by all / by any)", |p| p.1)

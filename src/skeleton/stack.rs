@@ -194,8 +194,13 @@ pub fn skeletonise_stack(
     (0..stack.len())
         .into_par_iter()
         .map(|i| {
-            label_classes(stack.classes.index_axis(Axis(1), i), &g, stack.y_mm(i), params)
-                .map(|r| r.0)
+            label_classes(
+                stack.classes.index_axis(Axis(1), i),
+                &g,
+                stack.y_mm(i),
+                params,
+            )
+            .map(|r| r.0)
         })
         .collect()
 }
