@@ -54,6 +54,7 @@ pub fn from_study(study: &Study, out: &Path, global: &GlobalArgs) -> anyhow::Res
         average: study.params.average.clone(),
         out: out.to_path_buf(),
         limits: global.limits(),
+        truth_passages: Default::default(),
     })
 }
 

@@ -87,6 +87,16 @@ pub fn run(global: &GlobalArgs, args: DemoArgs) -> anyhow::Result<()> {
         average: study.average.clone(),
         out: args.out.clone(),
         limits: global.limits(),
+        truth_passages: written
+            .iter()
+            .map(|w| {
+                (
+                    w.spec.id.clone(),
+                    w.seg_path
+                        .with_file_name(format!("{}_passages.nrrd", w.spec.id)),
+                )
+            })
+            .collect(),
     };
     let outcome = record.time("average", || crate::pipeline::average::run(&avg))?;
     super::average::record(&mut record, &outcome);

@@ -52,6 +52,9 @@ pub struct AverageStudy {
     pub out: PathBuf,
     /// Read limits.
     pub limits: ReadLimits,
+    /// Ground-truth passage code volumes by subject id (synthetic cohort):
+    /// feature matching is then judged against the truth.
+    pub truth_passages: std::collections::BTreeMap<String, PathBuf>,
 }
 
 /// A subject that could not be used, and why.
@@ -125,6 +128,7 @@ pub fn prepare_all(study: &AverageStudy, cache: &Path) -> (Vec<Prepared>, Vec<Fa
                 &study.skeleton,
                 cache,
                 &study.limits,
+                study.truth_passages.get(id).map(PathBuf::as_path),
             )
             .map_err(|e| Failed {
                 id: id.clone(),

@@ -45,7 +45,11 @@ pub struct Prepared {
 }
 
 /// Runs the per-subject stages on one input file and caches its stack
-/// under `cache_dir/<id>.nrrd`.
+/// under `cache_dir/<id>.nrrd`. With `truth_passages` (a per-voxel passage
+/// code volume on the input's grid, as the synthetic cohort writes), the
+/// skeleton's passage labels are replaced by the truth, so that feature
+/// matching is judged against ground truth ([`relabel_with_truth`]).
+#[allow(clippy::too_many_arguments)]
 pub fn prepare(
     id: &str,
     path: &Path,
@@ -54,6 +58,7 @@ pub fn prepare(
     skeleton: &SkeletonParams,
     cache_dir: &Path,
     limits: &ReadLimits,
+    truth_passages: Option<&Path>,
 ) -> anyhow::Result<Prepared> {
     let vol = io::read_volume(path, limits)?;
     let m = match input {
@@ -81,7 +86,14 @@ pub fn prepare(
     let a = Alignment::from_landmarks(&lm, crate::align::transform::NORMALISED_AMS_CHOANA_MM)
         .with_context(|| path.display().to_string())?;
     let stack = crate::slice::slice(&m, &a, slice).with_context(|| path.display().to_string())?;
-    let sk = skeletonise_stack(&stack, skeleton).with_context(|| path.display().to_string())?;
+    let mut sk = skeletonise_stack(&stack, skeleton).with_context(|| path.display().to_string())?;
+    if let Some(tp) = truth_passages {
+        let AnyVolume::U8(codes) = io::read_volume(tp, limits)? else {
+            bail!("{}: a passage code volume must hold u8 codes", tp.display());
+        };
+        let c = crate::slice::sample_codes(&codes, &a, &stack);
+        relabel_with_truth(&mut sk, &c, &stack);
+    }
     let stack_path = cache_dir.join(format!("{id}.nrrd"));
     write_stack(&stack_path, &stack, a.ams_choana_mm)?;
     Ok(Prepared {
@@ -93,6 +105,42 @@ pub fn prepare(
         skeleton: sk,
         stack_path,
     })
+}
+
+/// Replaces the side and passage of every skeleton point by the truth code
+/// at its pixel (`10·side + passage`: side 1 right, 2 left, 3 common;
+/// passage 1 inferior, 2 middle, 3 superior, 4 common; see
+/// `phantom::raster::passage_code`). Points on code 0 keep their labels.
+pub fn relabel_with_truth(
+    skeleton: &mut [SliceSkeleton],
+    codes: &ndarray::Array3<u8>,
+    stack: &SliceStack,
+) {
+    use crate::skeleton::label::{Passage, Side};
+    for (iy, s) in skeleton.iter_mut().enumerate() {
+        for p in &mut s.points {
+            let ix = ((p.xz[0] - stack.origin_mm[0]) / stack.pixel_mm).round() as usize;
+            let iz = ((p.xz[1] - stack.origin_mm[2]) / stack.pixel_mm).round() as usize;
+            let Some(&c) = codes.get([ix, iy, iz]) else {
+                continue;
+            };
+            let side = match c / 10 {
+                1 => Side::Right,
+                2 => Side::Left,
+                3 => Side::Common,
+                _ => continue,
+            };
+            let passage = match c % 10 {
+                1 => Passage::Inferior,
+                2 => Passage::Middle,
+                3 => Passage::Superior,
+                4 => Passage::Common,
+                _ => continue,
+            };
+            p.side = side;
+            p.passage = passage;
+        }
+    }
 }
 
 /// Writes a stack as NRRD (normalised frame, key/values naming it).

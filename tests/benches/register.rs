@@ -42,6 +42,7 @@ fn benches(c: &mut Criterion) {
             &SkeletonParams::default(),
             dir.path(),
             &ReadLimits::default(),
+            None,
         )
         .unwrap()
     };
