@@ -284,7 +284,8 @@ fn plethodon_type1_anova_matches_procd_lm() {
     .unwrap();
     let r = gpa::gpa(&set, &Sliders::default(), &GpaParams::geomorph()).unwrap();
     let f = formula::parse("coords ~ species * site").unwrap();
-    let t = anova_type1(&two_d_array(&r.coords), &f, &g, &set.specimens, &set.names).unwrap();
+    let y = two_d_array(&r.coords);
+    let t = anova_type1(&y, &f, &g, &set.specimens, &set.names, 999, 1).unwrap();
     let mut worst: f64 = 0.0;
     for (row, exp) in t.iter().zip(e["table"].as_array().unwrap()) {
         assert_eq!(row.term, exp["term"].as_str().unwrap());
@@ -305,6 +306,63 @@ fn plethodon_type1_anova_matches_procd_lm() {
     worst = worst.max((t[4].ss - e["total"]["SS"].as_f64().unwrap()).abs());
     eprintln!("plethodon type I ANOVA: max abs diff SS/MS/Rsq (and relative F) {worst:.2e}");
     assert!(worst < 1e-10, "{worst}");
+    // RRPP: P ≤ 0.005 and Z within 1.5 of geomorph's (another generator).
+    for (row, exp) in t.iter().zip(e["table"].as_array().unwrap()) {
+        let (z, p) = (row.z.unwrap(), row.p.unwrap());
+        let ze = exp["Z"].as_f64().unwrap();
+        eprintln!(
+            "plethodon RRPP {}: Z {z:.3} (geomorph {ze:.3}), P {p:.4} (geomorph {})",
+            row.term, exp["P"]
+        );
+        assert!(p <= 0.005, "{} P = {p}", row.term);
+        assert!((z - ze).abs() < 1.5, "{} Z = {z} vs {ze}", row.term);
+    }
+    // Same seed, same P and Z; another seed, another stream.
+    let again = anova_type1(&y, &f, &g, &set.specimens, &set.names, 999, 1).unwrap();
+    assert_eq!(
+        t.iter().map(|r| (r.z, r.p)).collect::<Vec<_>>(),
+        again.iter().map(|r| (r.z, r.p)).collect::<Vec<_>>()
+    );
+    let other = anova_type1(&y, &f, &g, &set.specimens, &set.names, 999, 2).unwrap();
+    assert_ne!(t[0].z, other[0].z);
+}
+
+/// Our permutation distribution of F (another generator than R's) has a
+/// Box–Cox λ and a mean close to geomorph's (λ −0.066, −0.059, 0; mean F
+/// 0.98–1.03 for the three terms).
+#[test]
+fn plethodon_rrpp_boxcox_lambda_is_near_geomorphs() {
+    let (Some(set), Some(e)) = (
+        landmarks("plethodon_landmarks.csv"),
+        json("procD_plethodon_species_x_site.json"),
+    ) else {
+        return;
+    };
+    let g = data::read_groups(
+        &common::shared("reference-data/geomorph/plethodon_specimens.csv").unwrap(),
+    )
+    .unwrap();
+    let r = gpa::gpa(&set, &Sliders::default(), &GpaParams::geomorph()).unwrap();
+    let f = formula::parse("coords ~ species * site").unwrap();
+    let y = two_d_array(&r.coords);
+    let d = rhinomorph::shape::anova::design(&f, &g, &set.specimens, &set.names).unwrap();
+    let perms = rhinomorph::shape::rrpp::permutations(y.nrows(), 999, 1);
+    let fs = rhinomorph::shape::rrpp::permuted_f(&y, &d, &perms);
+    for (j, term) in d.labels.iter().enumerate() {
+        let col: Vec<f64> = fs.iter().map(|r| r[j]).collect();
+        let l = rhinomorph::shape::rrpp::boxcox_lambda(&col[1..]);
+        let le = e["Z_variants"][term]["boxcox_lambda"].as_f64().unwrap();
+        let mean = col[1..].iter().sum::<f64>() / 999.0;
+        let me = e["random_F_summary"][term]["mean"].as_f64().unwrap();
+        eprintln!(
+            "{term}: Box–Cox λ {l:.4} (geomorph {le:.4}); mean random F {mean:.3} (geomorph {me:.3})"
+        );
+        assert!((l - le).abs() < 0.2, "{term}: λ {l} vs {le}");
+        assert!(
+            (mean - me).abs() < 0.15,
+            "{term}: mean random F {mean} vs {me}"
+        );
+    }
 }
 
 /// A plain GPA written here from SVDs (Gower 1975): centre, unit size, rotate

@@ -60,6 +60,12 @@ pub struct ShapeArgs {
     /// Sliding criterion for semilandmarks.
     #[arg(long, value_enum, default_value_t = SlideArg::BendingEnergy)]
     pub slide: SlideArg,
+    /// RRPP permutations for the ANOVA's Z and P (geomorph `iter`; 0 = none).
+    #[arg(long, default_value_t = 999, value_name = "N")]
+    pub permutations: usize,
+    /// Seed of the permutations (same seed, same P and Z).
+    #[arg(long, default_value_t = 1, value_name = "S")]
+    pub seed: u64,
     /// Output folder.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
@@ -113,6 +119,8 @@ pub fn run(global: &GlobalArgs, args: ShapeArgs) -> anyhow::Result<()> {
             CompatArg::Geomorph => GpaParams::geomorph(),
         },
         aligned: args.aligned,
+        permutations: args.permutations,
+        seed: args.seed,
         ..AnalysisParams::default()
     };
     params.gpa.slide = match args.slide {

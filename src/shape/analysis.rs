@@ -14,7 +14,7 @@ use crate::report::table::Table;
 use serde::{Deserialize, Serialize};
 
 /// Parameters of the analysis.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AnalysisParams {
     /// GPA settings.
     pub gpa: GpaParams,
@@ -24,6 +24,22 @@ pub struct AnalysisParams {
     /// (geomorph's `pupfish`). Centroid sizes are then those of the given
     /// coordinates.
     pub aligned: bool,
+    /// RRPP permutations of the ANOVA (geomorph `iter`: 999; 0 = none).
+    pub permutations: usize,
+    /// Seed of the permutations.
+    pub seed: u64,
+}
+
+impl Default for AnalysisParams {
+    fn default() -> Self {
+        Self {
+            gpa: GpaParams::default(),
+            pca: Default::default(),
+            aligned: false,
+            permutations: 999,
+            seed: 1,
+        }
+    }
 }
 
 impl AnalysisParams {
@@ -151,6 +167,8 @@ pub fn analyse(
             g,
             &data.specimens,
             &data.names,
+            params.permutations,
+            params.seed,
         )?),
         _ => None,
     };

@@ -8,8 +8,8 @@
 //!
 //! Factors (text columns) enter with treatment contrasts (levels sorted, the
 //! first dropped); numeric columns enter as covariates; interactions are
-//! products of their variables' columns. Effect sizes (Z) and P-values by
-//! residual randomisation (RRPP) are not computed here.
+//! products of their variables' columns. Effect sizes (Z) and P-values come
+//! from residual randomisation ([`super::rrpp`]).
 
 use super::data::Groups;
 use super::formula::Formula;
@@ -31,6 +31,10 @@ pub struct AnovaRow {
     pub rsq: Option<f64>,
     /// F ratio (terms only).
     pub f: Option<f64>,
+    /// RRPP effect size of F (terms only, with permutations).
+    pub z: Option<f64>,
+    /// RRPP P-value (terms only, with permutations).
+    pub p: Option<f64>,
 }
 
 /// A variable's model columns: contrasts of a factor or the covariate itself.
@@ -81,35 +85,48 @@ pub fn check_levels(column: &str, values: &[String], names: &[String]) -> ShapeR
     Ok(())
 }
 
-/// Type I Procrustes ANOVA of `y` (n × variables) on the formula's terms,
-/// with variables taken from `groups` for `specimens` (in the row order of `y`).
-pub fn anova_type1(
-    y: &DMatrix<f64>,
+/// The model matrix of a formula as orthonormal blocks in formula order:
+/// block 0 is the intercept, block `j` spans what term `j` adds to the terms
+/// before it (Gram–Schmidt; aliased columns dropped), so sequential (type I)
+/// sums of squares are squared norms of projections on the blocks.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Design {
+    /// Term labels (block 1 onward).
+    pub labels: Vec<String>,
+    /// Orthonormal columns per block (block 0 = intercept).
+    pub blocks: Vec<Vec<DVector<f64>>>,
+}
+
+impl Design {
+    /// Degrees of freedom of term `j` (0-based over the terms).
+    pub fn df(&self, j: usize) -> usize {
+        self.blocks[j + 1].len()
+    }
+    /// Residual degrees of freedom.
+    pub fn df_residual(&self, n: usize) -> usize {
+        n.saturating_sub(self.blocks.iter().map(Vec::len).sum())
+    }
+}
+
+/// Builds the design of `formula` for `specimens` (rows in that order).
+pub fn design(
     formula: &Formula,
     groups: &Groups,
     specimens: &[String],
     names: &[String],
-) -> ShapeResult<Vec<AnovaRow>> {
+) -> ShapeResult<Design> {
     formula.check_columns(&groups.columns)?;
-    let n = y.nrows();
+    let n = specimens.len();
     let mut vars = std::collections::HashMap::new();
     for v in formula.variables() {
         let values = groups.column_for(&v, specimens)?;
         check_levels(&v, &values, names)?;
         vars.insert(v, variable_columns(&values));
     }
-    // orthonormal basis, starting from the intercept
     let mut basis: Vec<DVector<f64>> = vec![DVector::from_element(n, 1.0 / (n as f64).sqrt())];
-    let mean_row = y.row_mean();
-    let mut yc = y.clone();
-    for mut r in yc.row_iter_mut() {
-        r -= &mean_row;
-    }
-    let total = yc.norm_squared();
-    let mut rows = Vec::new();
-    let mut explained = 0.0;
+    let mut blocks = vec![basis.clone()];
+    let mut labels = Vec::new();
     for term in &formula.terms {
-        // product columns of the term's variables
         let mut cols: Vec<DVector<f64>> = vec![DVector::from_element(n, 1.0)];
         for v in &term.0 {
             let vc = &vars[v];
@@ -118,8 +135,7 @@ pub fn anova_type1(
                 .flat_map(|a| vc.iter().map(move |b| a.component_mul(b)))
                 .collect();
         }
-        let mut df = 0;
-        let mut ss = 0.0;
+        let mut block = Vec::new();
         for c in cols {
             let norm0 = c.norm();
             let mut q = c;
@@ -132,22 +148,62 @@ pub fn anova_type1(
             let nq = q.norm();
             if norm0 > 0.0 && nq > 1e-9 * norm0 {
                 q /= nq;
-                ss += (y.transpose() * &q).norm_squared();
-                basis.push(q);
-                df += 1;
+                basis.push(q.clone());
+                block.push(q);
             }
         }
+        labels.push(term.label());
+        blocks.push(block);
+    }
+    Ok(Design { labels, blocks })
+}
+
+/// Squared norm of the projection of `y`'s columns on a block.
+pub fn block_ss(y: &DMatrix<f64>, block: &[DVector<f64>]) -> f64 {
+    block
+        .iter()
+        .map(|q| (y.transpose() * q).norm_squared())
+        .sum()
+}
+
+/// Type I Procrustes ANOVA of `y` (n × variables) on the formula's terms,
+/// with variables taken from `groups` for `specimens` (in the row order of
+/// `y`). With `permutations > 0`, Z and P of every term come from RRPP
+/// ([`super::rrpp`]) with that many random permutations, seeded.
+pub fn anova_type1(
+    y: &DMatrix<f64>,
+    formula: &Formula,
+    groups: &Groups,
+    specimens: &[String],
+    names: &[String],
+    permutations: usize,
+    seed: u64,
+) -> ShapeResult<Vec<AnovaRow>> {
+    let n = y.nrows();
+    let d = design(formula, groups, specimens, names)?;
+    let mean_row = y.row_mean();
+    let mut yc = y.clone();
+    for mut r in yc.row_iter_mut() {
+        r -= &mean_row;
+    }
+    let total = yc.norm_squared();
+    let mut rows = Vec::new();
+    let mut explained = 0.0;
+    for (j, label) in d.labels.iter().enumerate() {
+        let ss = block_ss(y, &d.blocks[j + 1]);
         explained += ss;
         rows.push(AnovaRow {
-            term: term.label(),
-            df,
+            term: label.clone(),
+            df: d.df(j),
             ss,
             ms: None,
             rsq: Some(ss / total),
             f: None,
+            z: None,
+            p: None,
         });
     }
-    let df_res = n.saturating_sub(basis.len());
+    let df_res = d.df_residual(n);
     let rss = (total - explained).max(0.0);
     let ms_res = if df_res > 0 {
         rss / df_res as f64
@@ -163,6 +219,15 @@ pub fn anova_type1(
         r.ms = Some(ms);
         r.f = Some(ms / ms_res);
     }
+    if permutations > 0 && df_res > 0 {
+        for (r, (z, p)) in rows
+            .iter_mut()
+            .zip(super::rrpp::rrpp(y, &d, permutations, seed))
+        {
+            r.z = z;
+            r.p = Some(p);
+        }
+    }
     rows.push(AnovaRow {
         term: "Residuals".into(),
         df: df_res,
@@ -170,6 +235,8 @@ pub fn anova_type1(
         ms: Some(ms_res),
         rsq: Some(rss / total),
         f: None,
+        z: None,
+        p: None,
     });
     rows.push(AnovaRow {
         term: "Total".into(),
@@ -178,6 +245,8 @@ pub fn anova_type1(
         ms: None,
         rsq: None,
         f: None,
+        z: None,
+        p: None,
     });
     Ok(rows)
 }
@@ -201,7 +270,7 @@ mod tests {
             rows,
         };
         let f = parse("y ~ g").unwrap();
-        let t = anova_type1(&y, &f, &groups, &specimens, &specimens).unwrap();
+        let t = anova_type1(&y, &f, &groups, &specimens, &specimens, 0, 1).unwrap();
         // means 1.5 and 3.5, grand 2.5: SS_between = 4*1 = 4, SS_within = 4*0.25 = 1
         assert!((t[0].ss - 4.0).abs() < 1e-12 && t[0].df == 1);
         assert!((t[1].ss - 1.0).abs() < 1e-12 && t[1].df == 2);

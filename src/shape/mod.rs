@@ -41,6 +41,7 @@ pub mod figures;
 pub mod formula;
 pub mod gpa;
 pub mod pca;
+pub mod rrpp;
 pub mod sliding;
 pub mod tables;
 pub mod tps;

@@ -63,8 +63,8 @@ pub fn pc_scores(subjects: &[String], pca: &Pca) -> Table {
         .with("score", score)
 }
 
-/// `anova.csv`: term, df, ss, ms, rsq, f, z, p (z and p empty: they need the
-/// residual-randomisation stage).
+/// `anova.csv`: term, df, ss, ms, rsq, f, z, p (z and p by RRPP, empty
+/// without permutations and for `Residuals` / `Total`).
 pub fn anova(rows: &[AnovaRow]) -> Table {
     Table::new("anova")
         .with(
@@ -76,8 +76,8 @@ pub fn anova(rows: &[AnovaRow]) -> Table {
         .with("ms", rows.iter().map(|r| r.ms).collect::<Vec<_>>())
         .with("rsq", rows.iter().map(|r| r.rsq).collect::<Vec<_>>())
         .with("f", rows.iter().map(|r| r.f).collect::<Vec<_>>())
-        .with("z", vec![None::<f64>; rows.len()])
-        .with("p", vec![None::<f64>; rows.len()])
+        .with("z", rows.iter().map(|r| r.z).collect::<Vec<_>>())
+        .with("p", rows.iter().map(|r| r.p).collect::<Vec<_>>())
 }
 
 #[cfg(test)]
