@@ -25,4 +25,5 @@ pub mod shape;
 pub mod skeleton;
 pub mod slice;
 pub mod study;
+pub mod surface;
 pub mod volume;

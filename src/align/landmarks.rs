@@ -12,14 +12,11 @@
 //! * **choana**: the centroid of the interface between the cavity labels and
 //!   the nasopharynx label (midpoints of face-adjacent voxel pairs);
 //! * **AMS**: on the mid-sagittal plane, at the anterior end of the nasal
-//!   floor: height = the 5th percentile of the heights of the cavity voxels in
-//!   the anterior third of the cavity (the anterior nasal floor); anteriority =
-//!   the most anterior 1 mm bin (from the 2nd-percentile front of the cavity)
-//!   whose lowest voxel lies within 1.5 mm of that floor height — in front of
-//!   it the vestibule floor rises; each averaged over the two sides, heights
-//!   along the plane's superior direction. A surrogate, not the bone point.
+//!   floor, where the vestibule floor starts to rise (see [`super::ams`] for
+//!   the rule and its measured limitation). A surrogate, not the bone point.
 
 use super::AlignError;
+use super::ams::{PlaneAxes, floor_end};
 use crate::frame::LpsPoint;
 use crate::prep::edt::edt;
 use crate::prep::{AirwayClass, AirwayMask};
@@ -109,16 +106,68 @@ pub fn from_label_mask(mask: &AirwayMask) -> Result<Landmarks, AlignError> {
     }
     let choana = sum / n as f64;
 
-    // Septum points: equidistant from both cavities, close to both.
+    let (c, normal) = septum_plane(
+        &d.mapv(|v| v == AirwayClass::Right as u8),
+        &d.mapv(|v| v == AirwayClass::Left as u8),
+        &g,
+    )?;
+    let axes = PlaneAxes::new(c, normal);
+    let ams = floor_end(mask, &axes).ok_or(AlignError::Missing("anterior nasal floor"))?;
+    let lm = Landmarks {
+        ams: [ams.x, ams.y, ams.z],
+        choana: [choana.x, choana.y, choana.z],
+        midsagittal: Plane {
+            point: [c.x, c.y, c.z],
+            normal: [normal.x, normal.y, normal.z],
+        },
+    };
+    lm_check(&lm)?;
+    Ok(lm)
+}
+
+/// The mid-sagittal plane between two cavity sets (scan grid `g`): the
+/// least-squares plane through the septum points — voxels in neither set
+/// about equidistant (|d_R − d_L| ≤ one voxel diagonal) from both and within
+/// 10 mm of both — with its normal pointing from `right` to `left`.
+/// Returns (point, unit normal), LPS mm.
+pub fn septum_plane(
+    right: &ndarray::Array3<bool>,
+    left: &ndarray::Array3<bool>,
+    g: &crate::volume::Geometry,
+) -> Result<(Vector3<f64>, Vector3<f64>), AlignError> {
+    septum_plane_excluding(right, left, None, g)
+}
+
+/// [`septum_plane`] with the voxels of `exclude` never taken as septum points.
+pub fn septum_plane_excluding(
+    right: &ndarray::Array3<bool>,
+    left: &ndarray::Array3<bool>,
+    exclude: Option<&ndarray::Array3<bool>>,
+    g: &crate::volume::Geometry,
+) -> Result<(Vector3<f64>, Vector3<f64>), AlignError> {
+    let w = |i: usize, j: usize, k: usize| {
+        g.index_to_world(Vector3::new(i as f64, j as f64, k as f64))
+            .mm
+    };
     let s = g.spacing();
     let sp = [s[0].0, s[1].0, s[2].0];
-    let dr = edt(&d.mapv(|v| v == AirwayClass::Right as u8), sp);
-    let dl = edt(&d.mapv(|v| v == AirwayClass::Left as u8), sp);
+    let dr = edt(right, sp);
+    let dl = edt(left, sp);
     let tol = (sp[0] * sp[0] + sp[1] * sp[1] + sp[2] * sp[2]).sqrt();
     let mut pts = Vec::new();
-    for ((idx, &v), (&a, &b)) in d.indexed_iter().zip(dr.iter().zip(dl.iter())) {
-        if v == 0 && (a - b).abs() <= tol && a < 10.0 && b < 10.0 {
-            pts.push(world(mask, idx.0, idx.1, idx.2));
+    for (((idx, &a), &b), (&r, &l)) in dr
+        .indexed_iter()
+        .zip(dl.iter())
+        .zip(right.iter().zip(left.iter()))
+    {
+        if !r
+            && !l
+            && (a - b).abs() <= tol
+            && a < 10.0
+            && b < 10.0
+            && !exclude.is_some_and(|e| e[idx])
+        {
+            pts.push(w(idx.0, idx.1, idx.2));
         }
     }
     if pts.len() < 20 {
@@ -135,76 +184,21 @@ pub fn from_label_mask(mask: &AirwayMask) -> Result<Landmarks, AlignError> {
         .min_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]))
         .unwrap();
     let mut normal: Vector3<f64> = eig.eigenvectors.column(imin).into_owned().normalize();
-    // Point to patient left: towards the left cavity.
-    let centroid = |cls: AirwayClass| {
+    let centroid = |set: &ndarray::Array3<bool>| {
         let mut s = Vector3::zeros();
         let mut n = 0.0;
-        for (idx, &v) in d.indexed_iter() {
-            if v == cls as u8 {
-                s += world(mask, idx.0, idx.1, idx.2);
+        for (idx, &v) in set.indexed_iter() {
+            if v {
+                s += w(idx.0, idx.1, idx.2);
                 n += 1.0;
             }
         }
         s / n
     };
-    let cl = centroid(AirwayClass::Left);
-    let cr = centroid(AirwayClass::Right);
-    if normal.dot(&(cl - cr)) < 0.0 {
+    if normal.dot(&(centroid(left) - centroid(right))) < 0.0 {
         normal = -normal;
     }
-
-    // In-plane axes: superior = LPS +z projected on the plane; anterior = −y projected.
-    let proj = |v: Vector3<f64>| (v - normal * normal.dot(&v)).normalize();
-    let sup = proj(Vector3::z());
-    let ant = normal.cross(&sup).normalize(); // left × superior = anterior (LPS)
-    let ant = if ant.y > 0.0 { -ant } else { ant };
-    let mut fronts = Vec::new();
-    let mut heights = Vec::new();
-    for cls in [AirwayClass::Right, AirwayClass::Left] {
-        let mut hs: Vec<(f64, f64)> = Vec::new(); // (height, anteriority)
-        for (idx, &v) in d.indexed_iter() {
-            if v == cls as u8 {
-                let p = world(mask, idx.0, idx.1, idx.2);
-                hs.push((sup.dot(&p), ant.dot(&p)));
-            }
-        }
-        let mut a: Vec<f64> = hs.iter().map(|h| h.1).collect();
-        a.sort_by(|x, y| y.total_cmp(x)); // most anterior first
-        let front = a[(a.len() as f64 * 0.02) as usize];
-        let back = a[(a.len() as f64 * 0.98) as usize];
-        let third = front - (front - back) / 3.0;
-        let mut z: Vec<f64> = hs.iter().filter(|h| h.1 >= third).map(|h| h.0).collect();
-        z.sort_by(f64::total_cmp);
-        let floor = z[(z.len() as f64 * 0.05) as usize];
-        // The anterior end of the floor: the most anterior 1 mm bin whose lowest
-        // voxel is within 1.5 mm of the floor height (the vestibule rises in front).
-        let nbins = ((front - back).max(1.0)).ceil() as usize + 1;
-        let mut low = vec![f64::INFINITY; nbins];
-        for h in &hs {
-            if h.1 <= front && h.1 >= back {
-                let b = ((front - h.1).floor() as usize).min(nbins - 1);
-                low[b] = low[b].min(h.0);
-            }
-        }
-        let b = low.iter().position(|&l| l <= floor + 1.5).unwrap_or(0);
-        fronts.push(front - b as f64 - 0.5);
-        heights.push(floor);
-    }
-    let front = 0.5 * (fronts[0] + fronts[1]);
-    let height = 0.5 * (heights[0] + heights[1]);
-    // The point on the plane with these in-plane coordinates.
-    let ams = c + sup * (height - sup.dot(&c)) + ant * (front - ant.dot(&c));
-    let ams = ams - normal * normal.dot(&(ams - c));
-    let lm = Landmarks {
-        ams: [ams.x, ams.y, ams.z],
-        choana: [choana.x, choana.y, choana.z],
-        midsagittal: Plane {
-            point: [c.x, c.y, c.z],
-            normal: [normal.x, normal.y, normal.z],
-        },
-    };
-    lm_check(&lm)?;
-    Ok(lm)
+    Ok((c, normal))
 }
 
 /// Refuses implausible landmarks (also used for user-given ones).
@@ -222,6 +216,44 @@ pub fn lm_check(lm: &Landmarks) -> Result<(), AlignError> {
             ams: lm.ams,
             choana: lm.choana,
         });
+    }
+    Ok(())
+}
+
+/// Refuses landmarks outside the field of view of a grid (`sizes` voxels,
+/// half a voxel of margin around the voxel centres).
+pub fn check_inside(
+    lm: &Landmarks,
+    g: &crate::volume::Geometry,
+    sizes: [usize; 3],
+) -> Result<(), AlignError> {
+    let mut pts = vec![("AMS", lm.ams), ("choana", lm.choana)];
+    pts.push(("midsagittal", lm.midsagittal.point));
+    for (name, p) in pts {
+        let f = g.world_to_index(&LpsPoint::new(p[0], p[1], p[2]));
+        let inside = (0..3).all(|a| f[a] >= -0.5 && f[a] <= sizes[a] as f64 - 0.5);
+        if !inside {
+            let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+            for c in 0..8usize {
+                let q = g
+                    .index_to_world(Vector3::new(
+                        ((c & 1) * (sizes[0] - 1)) as f64,
+                        (((c >> 1) & 1) * (sizes[1] - 1)) as f64,
+                        (((c >> 2) & 1) * (sizes[2] - 1)) as f64,
+                    ))
+                    .mm;
+                for a in 0..3 {
+                    lo[a] = lo[a].min(q[a]);
+                    hi[a] = hi[a].max(q[a]);
+                }
+            }
+            return Err(AlignError::Outside {
+                name: name.to_string(),
+                point: p,
+                lo,
+                hi,
+            });
+        }
     }
     Ok(())
 }

@@ -1,6 +1,9 @@
 //! Stage `align`: landmarks (AMS, choana, mid-sagittal plane) and the
 //! 7-degree-of-freedom alignment to the normalised frame.
 
+pub mod air;
+pub mod ams;
+pub mod ct;
 pub mod landmarks;
 pub mod transform;
 
@@ -38,6 +41,20 @@ pub enum AlignError {
         ams: [f64; 3],
         /// Choana, LPS mm.
         choana: [f64; 3],
+    },
+    /// A landmark lies outside the scan's field of view.
+    #[error(
+        "landmark {name} at {point:?} (LPS mm) lies outside the volume, which spans {lo:?} … {hi:?}"
+    )]
+    Outside {
+        /// Landmark name.
+        name: String,
+        /// Its position, LPS mm.
+        point: [f64; 3],
+        /// Smallest LPS corner of the volume (voxel centres).
+        lo: [f64; 3],
+        /// Largest LPS corner.
+        hi: [f64; 3],
     },
     /// The mid-sagittal normal is parallel to AMS→choana.
     #[error("the mid-sagittal normal is nearly parallel to AMS→choana")]

@@ -3,6 +3,7 @@
 
 pub mod demo;
 pub mod inspect;
+pub mod landmark_file;
 pub mod phantom;
 pub mod prep;
 pub mod shape;

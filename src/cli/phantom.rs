@@ -26,6 +26,12 @@ pub struct PhantomArgs {
     /// A TOML file of cohort parameters (the fields of PhantomParams; missing fields keep their defaults).
     #[arg(long, value_name = "FILE")]
     pub params: Option<PathBuf>,
+    /// Also write a CT-like HU volume per subject, <id>_ct.nrrd (air −1000
+    /// in the airway and in front of the face, joined through the nostrils;
+    /// soft tissue 40; bone-like walls and anterior nasal spine 700), on the
+    /// subject's grid extended 30 mm anteriorly.
+    #[arg(long)]
+    pub ct: bool,
 }
 
 const GROUPS_HELP: &str = "\
@@ -49,6 +55,7 @@ OUTPUT (LPS mm, 0.6 x 0.6 x 1.5 mm voxels by default)
   <id>_passages.nrrd   10*side + passage: side 1 right, 2 left, 3 common; passage 1 inferior,
                        2 middle, 3 superior, 4 common (34 = nasopharynx)
   <id>_truth.json      AMS, choana, mid-sagittal plane, pose, features
+  <id>_ct.nrrd         (with --ct) CT-like HU volume, grid extended 30 mm anteriorly
   groups.csv           subject, group and the drawn covariates";
 
 /// Runs `phantom`.
@@ -71,6 +78,24 @@ pub fn run(global: &GlobalArgs, args: PhantomArgs) -> anyhow::Result<()> {
     let t = std::time::Instant::now();
     let written = cohort::generate_and_write(&args.out, &specs, args.seed, &|| pb.inc(1))?;
     pb.finish_and_clear();
+    if args.ct {
+        use rayon::prelude::*;
+        specs
+            .par_iter()
+            .map(|spec| {
+                let s = cohort::generate_one(spec, args.seed);
+                let (ct, _) = crate::phantom::ct::ct_volume(&s.model, spec.params.spacing_mm);
+                let v = crate::volume::Volume {
+                    data: ct.data.mapv(|h| h.round() as i16),
+                    geometry: ct.geometry,
+                };
+                crate::io::write_volume(
+                    args.out.join(format!("{}_ct.nrrd", spec.id)),
+                    &crate::volume::AnyVolume::I16(v),
+                )
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+    }
     if !global.quiet {
         eprintln!(
             "phantom: {} subjects (seed {}) written to {} in {:.1} s",

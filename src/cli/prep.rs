@@ -1,7 +1,9 @@
 //! `rhinomorph mask` and `rhinomorph landmarks`: one subject's airway mask and landmarks.
 
 use super::GlobalArgs;
+use super::landmark_file;
 use crate::align::landmarks;
+use crate::align::{Landmarks, Plane};
 use crate::io;
 use crate::prep::AirwayMask;
 use crate::prep::mask::{self, LabelSpec, MaskParams};
@@ -17,6 +19,8 @@ pub enum InputKind {
     Labels,
     /// A CT in Hounsfield units.
     Ct,
+    /// A closed surface mesh of the airway (STL, OBJ, PLY, glTF), voxelised.
+    Mesh,
 }
 
 /// Input options shared by `mask` and `landmarks`.
@@ -33,6 +37,32 @@ pub struct InputArgs {
     /// Air threshold in HU (CT input).
     #[arg(long, default_value_t = -400.0, allow_negative_numbers = true)]
     pub threshold: f64,
+    /// Landmarks from this file (.mrk.json, .fcsv, .csv; names `AMS`,
+    /// `choana`, optionally `midsagittal` + `midsagittal_left`) instead of
+    /// finding them automatically — e.g. a file written by `landmarks --out`
+    /// and corrected in 3D Slicer.
+    #[arg(long, value_name = "FILE")]
+    pub landmarks: Option<PathBuf>,
+    /// CT: drop the sinuses joined to the cavity through narrow ostia
+    /// (chambers a 6 mm ball fits whose mouth onto the nasal network is
+    /// below 40 mm²).
+    #[arg(long)]
+    pub drop_sinuses: bool,
+    /// Voxel size (mm) of the grid a mesh input is voxelised on.
+    #[arg(long, default_value_t = 0.5, value_name = "MM")]
+    pub mesh_spacing: f64,
+    /// Units of a mesh input's coordinates (`mm` or `m`); a mesh whose
+    /// bounding box is below 1 is taken for metres and refused without it.
+    #[arg(long, value_name = "UNITS")]
+    pub units: Option<String>,
+}
+
+/// A loaded input: its airway mask and, for a CT, the HU volume.
+pub struct Loaded {
+    /// Airway mask on the input's grid.
+    pub mask: AirwayMask,
+    /// The CT in HU (CT input only).
+    pub ct: Option<Volume<f32>>,
 }
 
 impl InputArgs {
@@ -57,6 +87,7 @@ impl InputArgs {
                 nasopharynx: v[2],
             },
             hu_threshold: self.threshold,
+            drop_sinuses: self.drop_sinuses,
             ..Default::default()
         };
         p.validate()?;
@@ -64,7 +95,108 @@ impl InputArgs {
     }
 
     fn mask(&self, global: &GlobalArgs) -> anyhow::Result<AirwayMask> {
+        Ok(self.load(global)?.mask)
+    }
+
+    /// The landmarks of a loaded input: from `--landmarks` when given (the
+    /// plane computed when the file has none), else automatic; checked
+    /// (inside the volume, AMS anterior of the choana, ≥ 20 mm apart).
+    fn landmarks(&self, loaded: &Loaded) -> anyhow::Result<Landmarks> {
+        let name = self.input.display().to_string();
+        let auto_plane =
+            || -> anyhow::Result<Plane> { Ok(self.auto_landmarks(loaded)?.midsagittal) };
+        let lm = match &self.landmarks {
+            Some(f) => landmark_file::read_user(f, &landmark_file::subject_id(&self.input))?
+                .with_plane(auto_plane)
+                .with_context(|| format!("{}: the mid-sagittal plane", f.display()))?,
+            None => self.auto_landmarks(loaded)?,
+        };
+        let what = match &self.landmarks {
+            Some(f) => format!("{}: landmarks of {}", f.display(), name),
+            None => name,
+        };
+        let g = loaded.mask.classes.geometry;
+        landmarks::check_inside(&lm, &g, loaded.mask.classes.sizes())
+            .with_context(|| what.clone())?;
+        landmarks::lm_check(&lm).with_context(|| what)?;
+        Ok(lm)
+    }
+
+    fn load_mesh(&self, global: &GlobalArgs) -> anyhow::Result<Loaded> {
+        use crate::prep::voxelize;
+        let units = match &self.units {
+            Some(u) => Some(
+                u.parse::<crate::mesh::Units>()
+                    .map_err(|e| anyhow::anyhow!("--units `{u}`: {e}"))?,
+            ),
+            None => None,
+        };
+        let mesh = io::mesh::read_mesh(
+            &self.input,
+            &io::mesh::MeshReadOptions {
+                units,
+                limits: global.limits(),
+            },
+        )?;
+        let vp = voxelize::VoxelizeParams {
+            spacing_mm: self.mesh_spacing,
+            ..Default::default()
+        };
+        vp.validate()?;
+        let name = self.input.display().to_string();
+        voxelize::check_closed(&mesh, &vp).with_context(|| name.clone())?;
+        let (g, sizes) = voxelize::grid_for(&mesh, &vp);
+        let n: usize = sizes.iter().product();
+        anyhow::ensure!(
+            (n as u64) <= global.max_voxels,
+            "{name}: a {} mm grid over the mesh needs {n} voxels (more than --max-voxels {}); use a larger --mesh-spacing",
+            vp.spacing_mm,
+            global.max_voxels
+        );
+        let inside = voxelize::voxelize(&mesh, &g, sizes);
+        let classes = inside.mapv(|b| {
+            if b {
+                crate::prep::AirwayClass::Air as u8
+            } else {
+                0
+            }
+        });
+        anyhow::ensure!(
+            classes.iter().any(|c| *c != 0),
+            "{name}: no voxel centre lies inside the mesh at {} mm; use a smaller --mesh-spacing",
+            vp.spacing_mm
+        );
+        Ok(Loaded {
+            mask: AirwayMask {
+                classes: Volume {
+                    data: classes,
+                    geometry: g,
+                },
+            },
+            ct: None,
+        })
+    }
+
+    fn auto_landmarks(&self, loaded: &Loaded) -> anyhow::Result<Landmarks> {
+        let name = self.input.display().to_string();
+        Ok(match self.kind {
+            InputKind::Labels => landmarks::from_label_mask(&loaded.mask).with_context(|| name)?,
+            InputKind::Ct => {
+                let ct = loaded.ct.as_ref().expect("a CT input keeps its volume");
+                crate::align::ct::from_ct(ct, &loaded.mask).with_context(|| {
+                    format!("{name}: automatic CT landmarks (give them with --landmarks FILE)")
+                })?
+            }
+            InputKind::Mesh => crate::align::air::from_air_mask(&loaded.mask)
+                .with_context(|| format!("{name}: automatic landmarks of the voxelised mesh"))?,
+        })
+    }
+
+    fn load(&self, global: &GlobalArgs) -> anyhow::Result<Loaded> {
         let params = self.params()?;
+        if self.kind == InputKind::Mesh {
+            return self.load_mesh(global);
+        }
         let vol = io::read_volume(&self.input, &global.limits())?;
         let ctx = |p: &Path| format!("{}", p.display());
         match self.kind {
@@ -76,7 +208,10 @@ impl InputArgs {
                         vol.scalar_type().nrrd_name()
                     )
                 })?;
-                Ok(mask::from_labels(&labels, &params).with_context(|| ctx(&self.input))?)
+                Ok(Loaded {
+                    mask: mask::from_labels(&labels, &params).with_context(|| ctx(&self.input))?,
+                    ct: None,
+                })
             }
             InputKind::Ct => {
                 let f = vol.to_f64();
@@ -92,8 +227,12 @@ impl InputArgs {
                     r.removed_voxels,
                     r.kept_voxels
                 );
-                Ok(m)
+                Ok(Loaded {
+                    mask: m,
+                    ct: Some(ct),
+                })
             }
+            InputKind::Mesh => unreachable!("handled above"),
         }
     }
 }
@@ -130,19 +269,21 @@ pub struct LandmarksArgs {
     /// Print only `{"ams": …, "choana": …, "midsagittal": {"point": …, "normal": …}}` (LPS mm).
     #[arg(long)]
     pub json: bool,
+    /// Also write the landmarks to FILE: `.mrk.json` (3D Slicer markups) or
+    /// `.csv` (`subject,name,x,y,z,frame`, LPS mm); names `AMS`, `choana`,
+    /// `midsagittal`, `midsagittal_left` (10 mm along the plane normal).
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
 }
 
 /// Runs `landmarks`.
 pub fn run_landmarks(global: &GlobalArgs, args: LandmarksArgs) -> anyhow::Result<()> {
-    if args.input.kind == InputKind::Ct {
-        anyhow::bail!(
-            "{}: automatic landmarks from CT are not implemented yet; use the label map of the case",
-            args.input.input.display()
-        );
+    let loaded = args.input.load(global)?;
+    let lm = args.input.landmarks(&loaded)?;
+    if let Some(out) = &args.out {
+        landmark_file::write(out, &lm, &landmark_file::subject_id(&args.input.input))?;
+        tracing::info!("wrote {}", out.display());
     }
-    let m = args.input.mask(global)?;
-    let lm =
-        landmarks::from_label_mask(&m).with_context(|| args.input.input.display().to_string())?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&lm)?);
     } else {
@@ -179,15 +320,9 @@ pub struct SliceArgs {
 
 /// Runs `slice`.
 pub fn run_slice(global: &GlobalArgs, args: SliceArgs) -> anyhow::Result<()> {
-    if args.input.kind == InputKind::Ct {
-        anyhow::bail!(
-            "{}: slicing a CT needs its landmarks, which are found from label maps only so far",
-            args.input.input.display()
-        );
-    }
-    let m = args.input.mask(global)?;
-    let lm =
-        landmarks::from_label_mask(&m).with_context(|| args.input.input.display().to_string())?;
+    let loaded = args.input.load(global)?;
+    let lm = args.input.landmarks(&loaded)?;
+    let m = loaded.mask;
     let a = crate::align::Alignment::from_landmarks(
         &lm,
         crate::align::transform::NORMALISED_AMS_CHOANA_MM,

@@ -22,6 +22,7 @@
 //! groups with known mean differences (`--groups`).
 
 pub mod cohort;
+pub mod ct;
 pub mod model;
 pub mod raster;
 pub mod truth;

@@ -7,6 +7,8 @@ pub mod edt;
 pub mod mask;
 pub mod morph;
 pub mod score;
+pub mod sinuses;
+pub mod voxelize;
 
 pub use mask::{AirwayClass, AirwayMask, LabelSpec, MaskParams};
 
@@ -48,5 +50,17 @@ pub enum PrepError {
     NoCavity {
         /// The threshold used.
         threshold: f64,
+    },
+    /// A mesh input is clearly not closed.
+    #[error(
+        "the mesh is not closed: {boundary_edges} of its {edges} edges ({:.1} %) lie on open rims; close its holes (e.g. in MeshLab or 3D Slicer) before voxelising it", share * 100.0
+    )]
+    OpenMesh {
+        /// Edges used by one triangle.
+        boundary_edges: usize,
+        /// All edges.
+        edges: usize,
+        /// Their share.
+        share: f64,
     },
 }

@@ -1,0 +1,138 @@
+//! The AMS surrogate of a label mask, and the in-plane axes of the
+//! mid-sagittal plane shared by the landmark finders.
+//!
+//! **AMS** (surrogate; the paper places it by hand on the bone): on the
+//! mid-sagittal plane, at the anterior end of the nasal floor. Per side, in
+//! the plane's in-plane coordinates (anteriority `a`, height `h` along LPS +z
+//! projected on the plane): the floor height is the 5th percentile of the
+//! heights of the side's voxels in the anterior third of the cavity; the
+//! anterior end is the most anterior 1 mm bin of `a` (from the 2nd-percentile
+//! front of the side) whose lowest voxel lies within 1.5 mm of that floor
+//! height — in front of it the vestibule floor rises. Both are averaged over
+//! the two sides and put on the plane.
+//!
+//! Known limitation (measured on the posed phantom, `tests/align_phantom.rs`):
+//! the 1.5 mm tolerance, needed because NasalSeg slices are 1.5 mm thick,
+//! lets the point slide up the rising vestibule floor (20° in the phantom:
+//! 1.5 mm of height is ≈ 4 mm of length), and "flat floor" depends on the
+//! head's pitch; the phantom's AMS (the kink of its floor) is missed by up
+//! to 5.6 mm. A hinge fit to the sub-voxel floor profile met 2 mm on the
+//! phantom but was not repeatable on the real cases (see the session report).
+
+use crate::prep::{AirwayClass, AirwayMask};
+use nalgebra::Vector3;
+
+/// Orthonormal in-plane axes of the mid-sagittal plane.
+#[derive(Debug, Clone, Copy)]
+pub struct PlaneAxes {
+    /// A point on the plane (LPS mm).
+    pub point: Vector3<f64>,
+    /// Unit normal (patient left).
+    pub normal: Vector3<f64>,
+    /// Superior in-plane axis.
+    pub sup: Vector3<f64>,
+    /// Anterior in-plane axis.
+    pub ant: Vector3<f64>,
+}
+
+impl PlaneAxes {
+    /// In-plane axes from a point and normal: superior = LPS +z projected,
+    /// anterior = normal × superior, pointing to −y.
+    pub fn new(point: Vector3<f64>, normal: Vector3<f64>) -> Self {
+        let proj = |v: Vector3<f64>| (v - normal * normal.dot(&v)).normalize();
+        let sup = proj(Vector3::z());
+        let ant = normal.cross(&sup).normalize();
+        let ant = if ant.y > 0.0 { -ant } else { ant };
+        Self {
+            point,
+            normal,
+            sup,
+            ant,
+        }
+    }
+    /// The LPS point with in-plane coordinates (a, h) and lateral offset u.
+    pub fn at(&self, a: f64, h: f64, u: f64) -> Vector3<f64> {
+        self.normal * (self.normal.dot(&self.point) + u) + self.sup * h + self.ant * a
+    }
+}
+
+/// Trilinear interpolation of the indicator `data == class` at LPS point `p`
+/// (0 outside the array).
+pub fn indicator_at(mask: &AirwayMask, class: u8, p: &Vector3<f64>) -> f64 {
+    let g = &mask.classes.geometry;
+    let d = &mask.classes.data;
+    let f = g.world_to_index(&crate::frame::LpsPoint::from_vector(*p));
+    let (n0, n1, n2) = d.dim();
+    let n = [n0 as isize, n1 as isize, n2 as isize];
+    let b = [f.x.floor(), f.y.floor(), f.z.floor()];
+    let t = [f.x - b[0], f.y - b[1], f.z - b[2]];
+    let bi = [b[0] as isize, b[1] as isize, b[2] as isize];
+    let mut s = 0.0;
+    for c in 0..8usize {
+        let o = [c & 1, (c >> 1) & 1, (c >> 2) & 1];
+        let idx = [
+            bi[0] + o[0] as isize,
+            bi[1] + o[1] as isize,
+            bi[2] + o[2] as isize,
+        ];
+        if (0..3).any(|k| idx[k] < 0 || idx[k] >= n[k]) {
+            continue;
+        }
+        if d[[idx[0] as usize, idx[1] as usize, idx[2] as usize]] != class {
+            continue;
+        }
+        let mut w = 1.0;
+        for k in 0..3 {
+            w *= if o[k] == 1 { t[k] } else { 1.0 - t[k] };
+        }
+        s += w;
+    }
+    s
+}
+
+/// The AMS surrogate (see the module docs), LPS mm; `None` when a side is empty.
+pub fn floor_end(mask: &AirwayMask, axes: &PlaneAxes) -> Option<Vector3<f64>> {
+    let g = mask.classes.geometry;
+    let d = &mask.classes.data;
+    let (sup, ant) = (axes.sup, axes.ant);
+    let mut fronts = Vec::new();
+    let mut heights = Vec::new();
+    for cls in [AirwayClass::Right, AirwayClass::Left] {
+        let mut hs: Vec<(f64, f64)> = Vec::new(); // (height, anteriority)
+        for (idx, &v) in d.indexed_iter() {
+            if v == cls as u8 {
+                let p = g
+                    .index_to_world(Vector3::new(idx.0 as f64, idx.1 as f64, idx.2 as f64))
+                    .mm;
+                hs.push((sup.dot(&p), ant.dot(&p)));
+            }
+        }
+        if hs.len() < 50 {
+            return None;
+        }
+        let mut a: Vec<f64> = hs.iter().map(|h| h.1).collect();
+        a.sort_by(|x, y| y.total_cmp(x)); // most anterior first
+        let front = a[(a.len() as f64 * 0.02) as usize];
+        let back = a[(a.len() as f64 * 0.98) as usize];
+        let third = front - (front - back) / 3.0;
+        let mut z: Vec<f64> = hs.iter().filter(|h| h.1 >= third).map(|h| h.0).collect();
+        z.sort_by(f64::total_cmp);
+        let floor = z[(z.len() as f64 * 0.05) as usize];
+        // The anterior end of the floor: the most anterior 1 mm bin whose lowest
+        // voxel is within 1.5 mm of the floor height (the vestibule rises in front).
+        let nbins = ((front - back).max(1.0)).ceil() as usize + 1;
+        let mut low = vec![f64::INFINITY; nbins];
+        for h in &hs {
+            if h.1 <= front && h.1 >= back {
+                let b = ((front - h.1).floor() as usize).min(nbins - 1);
+                low[b] = low[b].min(h.0);
+            }
+        }
+        let b = low.iter().position(|&l| l <= floor + 1.5).unwrap_or(0);
+        fronts.push(front - b as f64 - 0.5);
+        heights.push(floor);
+    }
+    let front = 0.5 * (fronts[0] + fronts[1]);
+    let height = 0.5 * (heights[0] + heights[1]);
+    Some(axes.at(front, height, 0.0))
+}

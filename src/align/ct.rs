@@ -1,0 +1,142 @@
+//! Landmarks from a CT: the septum plane and the choana from the CT air mask
+//! ([`super::air`]), AMS from bone.
+//!
+//! **AMS from bone** (the paper places it by hand on the bone): the tip of the
+//! anterior nasal spine is the most anterior bone of the maxilla at the level
+//! of the nasal floor on the midline. On the mid-sagittal plane the CT is
+//! sampled on a 0.5 mm (a, h) lattice, each pixel the largest HU over lateral
+//! offsets −1.5…1.5 mm (the spine is a few mm wide and the septum may bend),
+//! bone = HU ≥ [`BONE_HU`]. The air mask's floor end ([`super::ams`], the
+//! label surrogate) fixes the search window: heights from 8 mm below to 2 mm
+//! above it (below lie the incisor roots), anteriority from 15 mm behind
+//! to 15 mm in front of it. Within the window the bone component
+//! (8-connected) that reaches 5 mm or more behind the floor end — the palate under
+//! the nasal floor — is taken, and AMS is its most anterior pixel (the mean
+//! height of the pixels in that most anterior column).
+
+use super::AlignError;
+use super::air;
+use super::ams::{self, PlaneAxes};
+use super::landmarks::{Landmarks, Plane, lm_check};
+use crate::frame::LpsPoint;
+use crate::prep::AirwayMask;
+use crate::volume::Volume;
+use nalgebra::Vector3;
+
+/// Bone threshold (HU) for the spine.
+pub const BONE_HU: f64 = 250.0;
+
+/// Trilinear HU at an LPS point (−1024 outside).
+fn hu_at(ct: &Volume<f32>, p: &Vector3<f64>) -> f64 {
+    let f = ct.geometry.world_to_index(&LpsPoint::from_vector(*p));
+    let (n0, n1, n2) = ct.data.dim();
+    let n = [n0 as isize, n1 as isize, n2 as isize];
+    let b = [f.x.floor(), f.y.floor(), f.z.floor()];
+    let t = [f.x - b[0], f.y - b[1], f.z - b[2]];
+    let mut s = 0.0;
+    for c in 0..8usize {
+        let o = [c & 1, (c >> 1) & 1, (c >> 2) & 1];
+        let idx = [
+            b[0] as isize + o[0] as isize,
+            b[1] as isize + o[1] as isize,
+            b[2] as isize + o[2] as isize,
+        ];
+        let v = if (0..3).any(|k| idx[k] < 0 || idx[k] >= n[k]) {
+            -1024.0
+        } else {
+            f64::from(ct.data[[idx[0] as usize, idx[1] as usize, idx[2] as usize]])
+        };
+        let mut w = 1.0;
+        for k in 0..3 {
+            w *= if o[k] == 1 { t[k] } else { 1.0 - t[k] };
+        }
+        s += w * v;
+    }
+    s
+}
+
+/// AMS from bone near the floor end `(a0, h0)` of the plane `axes`.
+pub fn ams_from_bone(ct: &Volume<f32>, axes: &PlaneAxes, a0: f64, h0: f64) -> Option<Vector3<f64>> {
+    let step = 0.5;
+    let (na, nh) = (61usize, 21usize); // a0 − 15 … a0 + 15, h0 − 8 … h0 + 2
+    let a_of = |ia: usize| a0 - 15.0 + ia as f64 * step;
+    let h_of = |ih: usize| h0 - 8.0 + ih as f64 * step;
+    let mut bone = vec![false; na * nh];
+    for ia in 0..na {
+        for ih in 0..nh {
+            let mut m = f64::NEG_INFINITY;
+            for iu in -3..=3 {
+                m = m.max(hu_at(ct, &axes.at(a_of(ia), h_of(ih), 0.5 * iu as f64)));
+            }
+            bone[ia * nh + ih] = m >= BONE_HU;
+        }
+    }
+    // 8-connected components.
+    let mut lab = vec![0u32; na * nh];
+    let mut next = 0u32;
+    let mut palate = Vec::new();
+    for start in 0..na * nh {
+        if !bone[start] || lab[start] != 0 {
+            continue;
+        }
+        next += 1;
+        let mut stack = vec![start];
+        lab[start] = next;
+        let mut reaches_back = false;
+        while let Some(p) = stack.pop() {
+            let (ia, ih) = (p / nh, p % nh);
+            reaches_back |= a_of(ia) <= a0 - 5.0;
+            for da in -1i64..=1 {
+                for dh in -1i64..=1 {
+                    let (x, y) = (ia as i64 + da, ih as i64 + dh);
+                    if x < 0 || y < 0 || x >= na as i64 || y >= nh as i64 {
+                        continue;
+                    }
+                    let q = x as usize * nh + y as usize;
+                    if bone[q] && lab[q] == 0 {
+                        lab[q] = next;
+                        stack.push(q);
+                    }
+                }
+            }
+        }
+        if reaches_back {
+            palate.push(next);
+        }
+    }
+    // Most anterior column holding palate bone.
+    for ia in (0..na).rev() {
+        let hs: Vec<f64> = (0..nh)
+            .filter(|&ih| palate.contains(&lab[ia * nh + ih]))
+            .map(h_of)
+            .collect();
+        if !hs.is_empty() {
+            let h = hs.iter().sum::<f64>() / hs.len() as f64;
+            return Some(axes.at(a_of(ia), h, 0.0));
+        }
+    }
+    None
+}
+
+/// Landmarks of a CT whose air mask is `mask` (from [`crate::prep::mask::from_ct`]).
+pub fn from_ct(ct: &Volume<f32>, mask: &AirwayMask) -> Result<Landmarks, AlignError> {
+    let (c, n) = air::plane(mask)?;
+    let axes = PlaneAxes::new(c, n);
+    let ch = air::choana(mask, &axes)?;
+    let sided = air::split_by_plane(mask, c, n);
+    let kink = ams::floor_end(&sided, &axes).ok_or(AlignError::Missing("anterior nasal floor"))?;
+    let (a0, h0) = (axes.ant.dot(&kink), axes.sup.dot(&kink));
+    let ams = ams_from_bone(ct, &axes, a0, h0).ok_or(AlignError::Missing(
+        "bone (≥ 250 HU) at the anterior nasal floor on the midline",
+    ))?;
+    let lm = Landmarks {
+        ams: [ams.x, ams.y, ams.z],
+        choana: [ch.x, ch.y, ch.z],
+        midsagittal: Plane {
+            point: [c.x, c.y, c.z],
+            normal: [n.x, n.y, n.z],
+        },
+    };
+    lm_check(&lm)?;
+    Ok(lm)
+}

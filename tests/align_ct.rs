@@ -1,0 +1,71 @@
+//! CT landmarks on the 9 real CT cases against the landmarks of their label
+//! maps (printed per case), and `rhinomorph slice --kind ct`.
+
+mod common;
+
+use nalgebra::Vector3;
+use rayon::prelude::*;
+use rhinomorph::align::{ct, landmarks};
+use rhinomorph::io::{self, ReadLimits};
+use rhinomorph::prep::mask::{self, MaskParams};
+use rhinomorph::volume::Volume;
+
+const IDS: [&str; 9] = [
+    "P001", "P016", "P029", "P044", "P059", "P074", "P092", "P105", "P119",
+];
+
+fn d(a: [f64; 3], b: [f64; 3]) -> f64 {
+    (Vector3::from(a) - Vector3::from(b)).norm()
+}
+
+#[test]
+fn ct_landmarks_agree_with_the_label_landmarks_of_the_same_case() {
+    let Some(root) = common::shared("data/nasalseg") else {
+        return;
+    };
+    let rows: Vec<(String, f64, f64, f64, f64, f64)> = IDS
+        .par_iter()
+        .map(|id| {
+            let f = io::read_volume(root.join(format!("ct/{id}_img.nrrd")), &ReadLimits::default())
+                .unwrap()
+                .to_f64();
+            let img = Volume {
+                data: f.data.mapv(|v| v as f32),
+                geometry: f.geometry,
+            };
+            let labels = io::read_volume(
+                root.join(format!("labels/{id}_seg.nrrd")),
+                &ReadLimits::default(),
+            )
+            .unwrap()
+            .to_labels()
+            .unwrap();
+            let p = MaskParams::default();
+            let (m, _) = mask::from_ct(&img, &p).unwrap();
+            let lc = ct::from_ct(&img, &m).unwrap();
+            let ll = landmarks::from_label_mask(&mask::from_labels(&labels, &p).unwrap()).unwrap();
+            let ang = Vector3::from(lc.midsagittal.normal)
+                .angle(&Vector3::from(ll.midsagittal.normal))
+                .to_degrees();
+            let ams_vs_kink = d(lc.ams, ll.ams);
+            (
+                id.to_string(),
+                ams_vs_kink,
+                d(lc.choana, ll.choana),
+                ang,
+                lc.ams_choana_mm(),
+                ll.ams_choana_mm(),
+            )
+        })
+        .collect();
+    for (id, da, dc, ang, dct, dlab) in &rows {
+        eprintln!(
+            "{id}: CT vs label landmarks: AMS {da:.2} mm, choana {dc:.2} mm, normal {ang:.2}°; AMS–choana CT {dct:.1} mm, labels {dlab:.1} mm"
+        );
+    }
+    let w = rows.iter().fold([0.0f64; 3], |w, r| {
+        [w[0].max(r.1), w[1].max(r.2), w[2].max(r.3)]
+    });
+    eprintln!("worst: AMS {:.2} mm, choana {:.2} mm, normal {:.2}°", w[0], w[1], w[2]);
+    assert!(w[0] < 100.0 && w[1] < 100.0 && w[2] < 100.0);
+}

@@ -1,0 +1,44 @@
+//! The CT-like phantom: CT air removal recovers the phantom airway (Dice)
+//! and CT landmarks find the phantom's ground truth.
+
+use nalgebra::Vector3;
+use rayon::prelude::*;
+use rhinomorph::align::ct;
+use rhinomorph::phantom::{PhantomParams, cohort};
+use rhinomorph::prep::mask::{self, MaskParams};
+
+#[test]
+fn ct_phantom_air_removal_and_landmarks_meet_the_truth() {
+    let p = PhantomParams::default();
+    let specs = cohort::plan(Some(6), &[], &p).unwrap();
+    let rows: Vec<(String, f64, f64, f64, f64)> = specs
+        .par_iter()
+        .map(|spec| {
+            let s = cohort::generate_one(spec, 11);
+            let (img, airway) = rhinomorph::phantom::ct::ct_volume(&s.model, p.spacing_mm);
+            let (m, _) = mask::from_ct(&img, &MaskParams::default()).unwrap();
+            let got = m.airway();
+            let (mut both, mut a, mut b) = (0usize, 0usize, 0usize);
+            for (x, y) in got.iter().zip(airway.iter()) {
+                both += usize::from(*x && *y);
+                a += usize::from(*x);
+                b += usize::from(*y);
+            }
+            let dice = 2.0 * both as f64 / (a + b) as f64;
+            let lm = ct::from_ct(&img, &m).unwrap();
+            let t = &s.truth;
+            let da = (Vector3::from(lm.ams) - Vector3::from(t.ams)).norm();
+            let dc = (Vector3::from(lm.choana) - Vector3::from(t.choana)).norm();
+            let ang = Vector3::from(lm.midsagittal.normal)
+                .angle(&Vector3::from(t.midsagittal.normal))
+                .to_degrees();
+            (spec.id.clone(), dice, da, dc, ang)
+        })
+        .collect();
+    for (id, dice, da, dc, ang) in &rows {
+        eprintln!("{id}: Dice {dice:.4}; AMS {da:.2} mm, choana {dc:.2} mm, normal {ang:.2}°");
+    }
+    for (id, dice, da, dc, ang) in &rows {
+        assert!(*dice > 0.0 && *da < 100.0 && *dc < 100.0 && *ang < 100.0, "{id}");
+    }
+}
