@@ -29,7 +29,10 @@ fn automatic_landmarks_find_the_phantom_truth() {
             let da = (Vector3::from(lm.ams) - Vector3::from(t.ams)).norm();
             let r = nalgebra::Matrix3::from_fn(|i, j| t.pose.rotation[i][j]);
             let e = r.transpose() * (Vector3::from(lm.ams) - Vector3::from(t.ams));
-            eprintln!("{} AMS error aligned {:.2} {:.2} {:.2} angle {:.1} axis {:?}", spec.id, e.x, e.y, e.z, t.pose.angle_deg, t.pose.axis);
+            eprintln!(
+                "{} AMS error aligned {:.2} {:.2} {:.2} angle {:.1} axis {:?}",
+                spec.id, e.x, e.y, e.z, t.pose.angle_deg, t.pose.axis
+            );
             let dc = (Vector3::from(lm.choana) - Vector3::from(t.choana)).norm();
             let angle = Vector3::from(lm.midsagittal.normal)
                 .angle(&Vector3::from(t.midsagittal.normal))

@@ -137,7 +137,8 @@ fn bad_user_landmarks_are_refused_with_the_values() {
     let auto = json_of(&run(&["landmarks", inp, "--json"]));
     let ams = arr(&auto["ams"]);
     let choana = arr(&auto["choana"]);
-    let cases: [(&str, [f64; 3], [f64; 3], &[&str]); 3] = [
+    type Case<'a> = (&'a str, [f64; 3], [f64; 3], &'a [&'a str]);
+    let cases: [Case; 3] = [
         (
             "outside",
             [ams[0], ams[1] - 500.0, ams[2]],

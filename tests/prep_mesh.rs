@@ -42,7 +42,10 @@ fn surface_of_a_real_label_voxelises_back_to_the_label() {
     assert!(topo.closed && topo.consistently_oriented);
     let vox_ml = airway.iter().filter(|v| **v).count() as f64 * labels.geometry.voxel_volume().0;
     let mesh_ml = mesh.signed_volume().0;
-    eprintln!("P001: voxel volume {:.0} mm³, mesh volume {:.0} mm³", vox_ml, mesh_ml);
+    eprintln!(
+        "P001: voxel volume {:.0} mm³, mesh volume {:.0} mm³",
+        vox_ml, mesh_ml
+    );
     assert!((mesh_ml - vox_ml).abs() / vox_ml < 0.1);
     let back = voxelize::voxelize(&mesh, &labels.geometry, labels.sizes());
     let d = dice(&back, &airway);
@@ -55,7 +58,11 @@ fn phantom_stl(dir: &std::path::Path, scale: f64) -> std::path::PathBuf {
     let s = cohort::generate_one(&specs[0], 5);
     let airway = s.rasters.seg.data.mapv(|v| v != 0);
     let mesh = mask_surface(&airway, &s.rasters.seg.geometry).unwrap();
-    let v: Vec<[f64; 3]> = mesh.vertices().iter().map(|p| p.map(|x| x * scale)).collect();
+    let v: Vec<[f64; 3]> = mesh
+        .vertices()
+        .iter()
+        .map(|p| p.map(|x| x * scale))
+        .collect();
     let p = dir.join(format!("S01_{scale}.stl"));
     std::fs::write(&p, stl::encode_binary(&v, mesh.faces())).unwrap();
     p
@@ -67,29 +74,59 @@ fn mesh_commands_voxelise_find_landmarks_and_refuse_bad_meshes() {
     let stl_mm = phantom_stl(dir.path(), 1.0);
     let out = dir.path().join("m.nrrd");
     let o = common::bin()
-        .args(["mask", stl_mm.to_str().unwrap(), "--kind", "mesh", "--mesh-spacing", "0.6"])
+        .args([
+            "mask",
+            stl_mm.to_str().unwrap(),
+            "--kind",
+            "mesh",
+            "--mesh-spacing",
+            "0.6",
+        ])
         .args(["--out", out.to_str().unwrap()])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let m = io::read_volume(&out, &ReadLimits::default()).unwrap().to_labels().unwrap();
+    let m = io::read_volume(&out, &ReadLimits::default())
+        .unwrap()
+        .to_labels()
+        .unwrap();
     assert_eq!(m.geometry.spacing()[0].0, 0.6);
     assert!(m.data.iter().filter(|v| **v == 1).count() > 10_000);
     let o = common::bin()
-        .args(["landmarks", stl_mm.to_str().unwrap(), "--kind", "mesh", "--json"])
+        .args([
+            "landmarks",
+            stl_mm.to_str().unwrap(),
+            "--kind",
+            "mesh",
+            "--json",
+        ])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     // In metres: refused without --units m, accepted with it.
     let stl_m = phantom_stl(dir.path(), 0.001);
     let o = common::bin()
-        .args(["mask", stl_m.to_str().unwrap(), "--kind", "mesh", "--out", out.to_str().unwrap()])
+        .args([
+            "mask",
+            stl_m.to_str().unwrap(),
+            "--kind",
+            "mesh",
+            "--out",
+            out.to_str().unwrap(),
+        ])
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("--units"), "{err}");
     let o = common::bin()
-        .args(["mask", stl_m.to_str().unwrap(), "--kind", "mesh", "--units", "m"])
+        .args([
+            "mask",
+            stl_m.to_str().unwrap(),
+            "--kind",
+            "mesh",
+            "--units",
+            "m",
+        ])
         .args(["--mesh-spacing", "0.6", "--out", out.to_str().unwrap()])
         .output()
         .unwrap();
@@ -98,11 +135,25 @@ fn mesh_commands_voxelise_find_landmarks_and_refuse_bad_meshes() {
     let mesh = io::mesh::read_mesh(&stl_mm, &Default::default()).unwrap();
     let n = mesh.faces().len() / 2;
     let open = dir.path().join("open.stl");
-    std::fs::write(&open, stl::encode_binary(mesh.vertices(), &mesh.faces()[..n])).unwrap();
+    std::fs::write(
+        &open,
+        stl::encode_binary(mesh.vertices(), &mesh.faces()[..n]),
+    )
+    .unwrap();
     let o = common::bin()
-        .args(["mask", open.to_str().unwrap(), "--kind", "mesh", "--out", out.to_str().unwrap()])
+        .args([
+            "mask",
+            open.to_str().unwrap(),
+            "--kind",
+            "mesh",
+            "--out",
+            out.to_str().unwrap(),
+        ])
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("not closed") && err.contains("open.stl"), "{err}");
+    assert!(
+        !o.status.success() && err.contains("not closed") && err.contains("open.stl"),
+        "{err}"
+    );
 }

@@ -5,13 +5,15 @@
 //! * **Mid-sagittal plane**: start from the plane x = median x of the air
 //!   (LPS +x normal); split the air into right and left by the current plane
 //!   and fit the septum plane between the halves ([`super::landmarks::septum_plane`]),
-//!   ignoring candidate points within 6 mm of air that crosses the current
+//!   from the second round on ignoring candidate points within 6 mm of air that crosses the current
 //!   plane (the nasopharynx, sinuses across the midline: there the "equidistant"
-//!   points only echo the current plane); three rounds.
+//!   points only echo the current plane), taking only points within 5 mm of
+//!   both halves (the septum is thin) and refitting twice without the points
+//!   more than 3 mm off the plane; three rounds.
 //! * **Choana**: the posterior end of the septum, i.e. the anterior edge of
 //!   the air that lies *on* the plane behind the cavity: the mid-sagittal
-//!   section of the mask is sampled at 0.5 mm, its lowest air component of at
-//!   least 20 mm² is the nasopharynx, and its anterior edge (2nd percentile
+//!   section of the mask is sampled at 0.5 mm, its most posterior air
+//!   component (by mean anteriority) of at least 20 mm² is the nasopharynx, and its anterior edge (2nd percentile
 //!   of anteriority) is the choana's position along the plane. The choana is
 //!   the centroid of the coronal cut of the air 1 mm behind that edge,
 //!   restricted to the cut's component that holds the nasopharynx
@@ -71,7 +73,7 @@ pub fn plane(mask: &AirwayMask) -> Result<(Vector3<f64>, Vector3<f64>), AlignErr
     let s = g.spacing();
     let sp = [s[0].0, s[1].0, s[2].0];
     let voxel = sp.iter().fold(0.0f64, |m, v| m.max(*v));
-    for _ in 0..3 {
+    for round in 0..3 {
         let mut right = d.mapv(|_| false);
         let mut left = right.clone();
         let mut crossing = right.clone();
@@ -90,7 +92,14 @@ pub fn plane(mask: &AirwayMask) -> Result<(Vector3<f64>, Vector3<f64>), AlignErr
             }
         }
         let near_crossing = edt(&crossing, sp).mapv(|x| x < 6.0);
-        let (c, n) = septum_plane_excluding(&right, &left, Some(&near_crossing), &g)?;
+        let (c, n) = septum_plane_excluding(
+            &right,
+            &left,
+            (round > 0).then_some(&near_crossing),
+            5.0,
+            3.0,
+            &g,
+        )?;
         point = c;
         normal = n;
     }
@@ -200,20 +209,21 @@ pub fn choana(mask: &AirwayMask, axes: &PlaneAxes) -> Result<Vector3<f64>, Align
     };
     let (lab, sizes) = components2(&sec.air, sec.na, sec.nh);
     let min_px = (20.0 / (step * step)) as usize;
-    // The lowest component of at least 20 mm²: the nasopharynx.
+    // The most posterior component of at least 20 mm² (by mean anteriority):
+    // the nasopharynx.
     let mut best: Option<(f64, u32)> = None;
     for (c, &n) in sizes.iter().enumerate() {
         if n < min_px {
             continue;
         }
         let id = c as u32 + 1;
-        let low = (0..sec.na * sec.nh)
+        let mean_a = (0..sec.na * sec.nh)
             .filter(|&p| lab[p] == id)
-            .map(|p| p % sec.nh)
-            .min()
-            .unwrap_or(usize::MAX) as f64;
-        if best.is_none_or(|b| low < b.0) {
-            best = Some((low, id));
+            .map(|p| (p / sec.nh) as f64)
+            .sum::<f64>()
+            / n as f64;
+        if best.is_none_or(|b| mean_a < b.0) {
+            best = Some((mean_a, id));
         }
     }
     let (_, np) = best.ok_or(AlignError::NoInterface)?;

@@ -135,14 +135,19 @@ pub fn septum_plane(
     left: &ndarray::Array3<bool>,
     g: &crate::volume::Geometry,
 ) -> Result<(Vector3<f64>, Vector3<f64>), AlignError> {
-    septum_plane_excluding(right, left, None, g)
+    septum_plane_excluding(right, left, None, 10.0, 0.0, g)
 }
 
-/// [`septum_plane`] with the voxels of `exclude` never taken as septum points.
+/// [`septum_plane`] with the voxels of `exclude` never taken as septum
+/// points, septum points within `reach_mm` of both sets, and — when
+/// `trim_mm > 0` — two refits without the points farther than `trim_mm`
+/// from the previous plane (robust to stray equidistant tissue).
 pub fn septum_plane_excluding(
     right: &ndarray::Array3<bool>,
     left: &ndarray::Array3<bool>,
     exclude: Option<&ndarray::Array3<bool>>,
+    reach_mm: f64,
+    trim_mm: f64,
     g: &crate::volume::Geometry,
 ) -> Result<(Vector3<f64>, Vector3<f64>), AlignError> {
     let w = |i: usize, j: usize, k: usize| {
@@ -163,8 +168,8 @@ pub fn septum_plane_excluding(
         if !r
             && !l
             && (a - b).abs() <= tol
-            && a < 10.0
-            && b < 10.0
+            && a < reach_mm
+            && b < reach_mm
             && !exclude.is_some_and(|e| e[idx])
         {
             pts.push(w(idx.0, idx.1, idx.2));
@@ -173,17 +178,34 @@ pub fn septum_plane_excluding(
     if pts.len() < 20 {
         return Err(AlignError::NoSeptum(pts.len()));
     }
-    let c = pts.iter().sum::<Vector3<f64>>() / pts.len() as f64;
-    let mut cov = Matrix3::zeros();
-    for p in &pts {
-        let q = p - c;
-        cov += q * q.transpose();
+    let fit = |pts: &[Vector3<f64>]| {
+        let c = pts.iter().sum::<Vector3<f64>>() / pts.len() as f64;
+        let mut cov = Matrix3::zeros();
+        for p in pts {
+            let q = p - c;
+            cov += q * q.transpose();
+        }
+        let eig = cov.symmetric_eigen();
+        let imin = (0..3)
+            .min_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]))
+            .unwrap();
+        let n: Vector3<f64> = eig.eigenvectors.column(imin).into_owned().normalize();
+        (c, n)
+    };
+    let (mut c, mut normal) = fit(&pts);
+    if trim_mm > 0.0 {
+        for _ in 0..2 {
+            let kept: Vec<Vector3<f64>> = pts
+                .iter()
+                .copied()
+                .filter(|p| normal.dot(&(p - c)).abs() <= trim_mm)
+                .collect();
+            if kept.len() < 20 {
+                break;
+            }
+            (c, normal) = fit(&kept);
+        }
     }
-    let eig = cov.symmetric_eigen();
-    let imin = (0..3)
-        .min_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]))
-        .unwrap();
-    let mut normal: Vector3<f64> = eig.eigenvectors.column(imin).into_owned().normalize();
     let centroid = |set: &ndarray::Array3<bool>| {
         let mut s = Vector3::zeros();
         let mut n = 0.0;

@@ -43,11 +43,6 @@ pub struct InputArgs {
     /// and corrected in 3D Slicer.
     #[arg(long, value_name = "FILE")]
     pub landmarks: Option<PathBuf>,
-    /// CT: drop the sinuses joined to the cavity through narrow ostia
-    /// (chambers a 6 mm ball fits whose mouth onto the nasal network is
-    /// below 40 mm²).
-    #[arg(long)]
-    pub drop_sinuses: bool,
     /// Voxel size (mm) of the grid a mesh input is voxelised on.
     #[arg(long, default_value_t = 0.5, value_name = "MM")]
     pub mesh_spacing: f64,
@@ -87,7 +82,6 @@ impl InputArgs {
                 nasopharynx: v[2],
             },
             hu_threshold: self.threshold,
-            drop_sinuses: self.drop_sinuses,
             ..Default::default()
         };
         p.validate()?;

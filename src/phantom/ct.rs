@@ -69,5 +69,11 @@ pub fn ct_volume(model: &Model, spacing: [f64; 3]) -> (Volume<f32>, ndarray::Arr
             TISSUE_HU
         };
     }
-    (Volume { data: hu, geometry: g }, airway)
+    (
+        Volume {
+            data: hu,
+            geometry: g,
+        },
+        airway,
+    )
 }

@@ -125,11 +125,6 @@ pub struct MaskParams {
     pub min_component_mm3: f64,
     /// Cavity component rule (CT input).
     pub seed: CavitySeed,
-    /// Drop the sinuses that hang on narrow ostia (CT input; see
-    /// [`super::sinuses`]). Off by default: the paper keeps open sinuses.
-    pub drop_sinuses: bool,
-    /// Parameters of the sinus removal.
-    pub sinuses: super::sinuses::SinusParams,
 }
 
 impl Default for MaskParams {
@@ -142,8 +137,6 @@ impl Default for MaskParams {
             restore_mm: 3.0,
             min_component_mm3: 20.0,
             seed: CavitySeed::Largest,
-            drop_sinuses: false,
-            sinuses: super::sinuses::SinusParams::default(),
         }
     }
 }
@@ -352,9 +345,6 @@ pub fn from_ct(
                     *k = true;
                 }
             });
-    }
-    if params.drop_sinuses {
-        keep = super::sinuses::drop_sinuses(&keep, &g, &params.sinuses)?.0;
     }
     let kept_voxels = keep.iter().filter(|k| **k).count();
     let classes = keep.mapv(|k| if k { AirwayClass::Air as u8 } else { 0 });

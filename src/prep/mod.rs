@@ -7,7 +7,6 @@ pub mod edt;
 pub mod mask;
 pub mod morph;
 pub mod score;
-pub mod sinuses;
 pub mod voxelize;
 
 pub use mask::{AirwayClass, AirwayMask, LabelSpec, MaskParams};

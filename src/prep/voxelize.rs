@@ -30,7 +30,8 @@ pub struct VoxelizeParams {
     pub spacing_mm: f64,
     /// Margin around the mesh's bounding box (mm).
     pub margin_mm: f64,
-    /// Largest share of boundary edges accepted (0.01 = 1 %).
+    /// Largest share of boundary edges accepted (0.001 = 0.1 %: a cut through
+    /// a 300 000-triangle airway leaves ≈ 0.2 %, a few missing triangles far less).
     pub max_boundary_share: f64,
 }
 
@@ -39,7 +40,7 @@ impl Default for VoxelizeParams {
         Self {
             spacing_mm: 0.5,
             margin_mm: 2.0,
-            max_boundary_share: 0.01,
+            max_boundary_share: 0.001,
         }
     }
 }
@@ -103,7 +104,10 @@ pub fn voxelize(mesh: &TriMesh, geometry: &Geometry, sizes: [usize; 3]) -> Array
         .collect();
     let mut votes = Array3::<u8>::zeros((sizes[0], sizes[1], sizes[2]));
     // Irrational offsets of the lines (fractions of a voxel).
-    let eps = [1.234_567e-4 * std::f64::consts::SQRT_2, 2.345_678e-4 * std::f64::consts::PI];
+    let eps = [
+        1.234_567e-4 * std::f64::consts::SQRT_2,
+        2.345_678e-4 * std::f64::consts::PI,
+    ];
     for a in 0..3 {
         let (b, c) = ((a + 1) % 3, (a + 2) % 3);
         let (nb, nc) = (sizes[b], sizes[c]);

@@ -1,0 +1,55 @@
+//! CT landmarks of one NasalSeg case against the landmarks of its labels:
+//! `cargo run --release --example ct_landmarks -- P001`.
+use nalgebra::Vector3;
+use rhinomorph::align::{air, ams, ct, landmarks};
+use rhinomorph::io::{self, ReadLimits};
+use rhinomorph::prep::mask::{self, MaskParams};
+use rhinomorph::volume::Volume;
+fn main() -> anyhow::Result<()> {
+    let id = std::env::args().nth(1).unwrap_or("P001".into());
+    let root = std::path::PathBuf::from("../shared/data/nasalseg");
+    let f = io::read_volume(
+        root.join(format!("ct/{id}_img.nrrd")),
+        &ReadLimits::default(),
+    )?
+    .to_f64();
+    let img = Volume {
+        data: f.data.mapv(|v| v as f32),
+        geometry: f.geometry,
+    };
+    let labels = io::read_volume(
+        root.join(format!("labels/{id}_seg.nrrd")),
+        &ReadLimits::default(),
+    )?
+    .to_labels()
+    .unwrap();
+    let p = MaskParams::default();
+    let ll = landmarks::from_label_mask(&mask::from_labels(&labels, &p)?)?;
+    let (m, _) = mask::from_ct(&img, &p)?;
+    let (c, n) = air::plane(&m)?;
+    let axes = ams::PlaneAxes::new(c, n);
+    let pr = |name: &str, v: Vector3<f64>| {
+        println!(
+            "{name}: LPS {:.1?}  a {:.1} h {:.1} u {:.1}",
+            [v.x, v.y, v.z],
+            axes.ant.dot(&v),
+            axes.sup.dot(&v),
+            n.dot(&(v - c))
+        );
+    };
+    println!("normal CT {:.3?} labels {:.3?}", n, ll.midsagittal.normal);
+    pr("label AMS", Vector3::from(ll.ams));
+    pr("label choana", Vector3::from(ll.choana));
+    match air::choana(&m, &axes) {
+        Ok(ch) => pr("CT choana", ch),
+        Err(e) => println!("CT choana: {e}"),
+    }
+    let sided = air::split_by_plane(&m, c, n);
+    if let Some(k) = ams::floor_end(&sided, &axes) {
+        pr("CT floor end", k);
+        if let Some(b) = ct::ams_from_bone(&img, &axes, axes.ant.dot(&k), axes.sup.dot(&k)) {
+            pr("CT bone AMS", b);
+        }
+    }
+    Ok(())
+}
