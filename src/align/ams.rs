@@ -17,7 +17,13 @@
 //! 1.5 mm of height is ≈ 4 mm of length), and "flat floor" depends on the
 //! head's pitch; the phantom's AMS (the kink of its floor) is missed by up
 //! to 5.6 mm. A hinge fit to the sub-voxel floor profile met 2 mm on the
-//! phantom but was not repeatable on the real cases (see the session report).
+//! phantom but was not repeatable on the real cases. The real labels do not
+//! look like the phantom here (`examples/floor_profile.rs`, 8 cases): the
+//! front 8–16 mm of the label floor is a trough 2–6 mm *below* the nasal
+//! floor, which then steps up 5–10 mm over a few mm; this rule puts AMS in
+//! that trough (4–7 mm behind the label front), the phantom has no trough
+//! but a vestibule floor rising 20° from AMS. Making both mean the top of
+//! the step (the anterior end of the bony floor) is open work.
 
 use crate::prep::{AirwayClass, AirwayMask};
 use nalgebra::Vector3;
