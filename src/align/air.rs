@@ -2,7 +2,10 @@
 //! voxelised mesh): the septum plane, the choana and the AMS surrogate
 //! surrogate, from the mask's geometry alone.
 //!
-//! * **Mid-sagittal plane**: start from the plane x = median x of the air
+//! * **Mid-sagittal plane**: when the air between the nostrils and the
+//!   choanae falls apart into two components ([`split_by_components`]), the
+//!   septum plane between them as for labels; otherwise start from the plane
+//!   x = median x of the air
 //!   (LPS +x normal); split the air into right and left by the current plane
 //!   and fit the septum plane between the halves ([`super::landmarks::septum_plane`]),
 //!   from the second round on ignoring candidate points within 6 mm of air that crosses the current
@@ -54,6 +57,69 @@ pub fn split_by_plane(mask: &AirwayMask, point: Vector3<f64>, normal: Vector3<f6
 
 /// The mid-sagittal plane of an unsided airway mask (point, normal to patient left).
 pub fn plane(mask: &AirwayMask) -> Result<(Vector3<f64>, Vector3<f64>), AlignError> {
+    if let Some((right, left)) = split_by_components(mask) {
+        if let Ok(p) = super::landmarks::septum_plane(&right, &left, &mask.classes.geometry) {
+            return Ok(p);
+        }
+    }
+    plane_by_rounds(mask)
+}
+
+/// The two nasal cavities as separate components: the air between the 15th
+/// and 50th percentiles of LPS y (behind the nostrils, in front of the
+/// choanae, where the septum separates the sides) falls apart into the two
+/// sides; accepted when its two largest 6-connected components each hold at
+/// least a quarter of that air. Right = the one at smaller LPS x.
+pub fn split_by_components(
+    mask: &AirwayMask,
+) -> Option<(ndarray::Array3<bool>, ndarray::Array3<bool>)> {
+    let g = mask.classes.geometry;
+    let d = &mask.classes.data;
+    let mut ys: Vec<f64> = d
+        .indexed_iter()
+        .filter(|(_, v)| **v != 0)
+        .map(|(idx, _)| world(&g, idx.0, idx.1, idx.2).y)
+        .collect();
+    if ys.len() < 100 {
+        return None;
+    }
+    ys.sort_by(f64::total_cmp);
+    let (y0, y1) = (ys[ys.len() * 15 / 100], ys[ys.len() / 2]);
+    let mut slab = d.mapv(|v| v != 0);
+    for (idx, v) in slab.indexed_iter_mut() {
+        if *v {
+            let y = world(&g, idx.0, idx.1, idx.2).y;
+            *v = y >= y0 && y <= y1;
+        }
+    }
+    let total = slab.iter().filter(|v| **v).count();
+    let c = crate::prep::components::label(&slab, crate::prep::components::Connectivity::Six);
+    let mut order: Vec<usize> = (0..c.sizes.len()).collect();
+    order.sort_by(|a, b| c.sizes[*b].cmp(&c.sizes[*a]));
+    if order.len() < 2 || c.sizes[order[1]] * 4 < total {
+        return None;
+    }
+    let (a, b) = (order[0] as u32 + 1, order[1] as u32 + 1);
+    let mean_x = |id: u32| {
+        let (mut s, mut n) = (0.0, 0.0);
+        for (idx, &l) in c.labels.indexed_iter() {
+            if l == id {
+                s += world(&g, idx.0, idx.1, idx.2).x;
+                n += 1.0;
+            }
+        }
+        s / n
+    };
+    let (r, l) = if mean_x(a) < mean_x(b) {
+        (a, b)
+    } else {
+        (b, a)
+    };
+    Some((c.labels.mapv(|v| v == r), c.labels.mapv(|v| v == l)))
+}
+
+/// The plane by rounds of split-and-fit (when the sides are not separate components).
+fn plane_by_rounds(mask: &AirwayMask) -> Result<(Vector3<f64>, Vector3<f64>), AlignError> {
     let g = mask.classes.geometry;
     let d = &mask.classes.data;
     let mut xs: Vec<(f64, Vector3<f64>)> = d
