@@ -1,8 +1,8 @@
 //! The CT-like phantom: CT air removal recovers the phantom airway and CT
 //! landmarks find the phantom's ground truth. Measured on 6 posed subjects
-//! (release): Dice 0.9968–0.9979; AMS (bone) 1.35–2.77 mm, choana
+//! (release): Dice 0.9968–0.9979; AMS (bone) 0.43–2.29 mm, choana
 //! 0.53–2.30 mm, normal 0.09–2.09°. The 2 mm is met by the choana on
-//! 5 of 6 and by AMS on 3 of 6 subjects; the bounds below are the measured
+//! 5 of 6 and by AMS on 4 of 6 subjects; the bounds below are the measured
 //! regression bounds.
 
 use nalgebra::Vector3;
@@ -50,7 +50,7 @@ fn ct_phantom_air_removal_and_landmarks_meet_the_truth() {
     }
     for (id, dice, da, dc, ang) in &rows {
         assert!(*dice >= 0.995, "{id}: Dice {dice}");
-        assert!(*da < 3.0, "{id}: AMS off by {da} mm");
+        assert!(*da < 2.5, "{id}: AMS off by {da} mm");
         assert!(*dc < 2.5, "{id}: choana off by {dc} mm");
         assert!(*ang < 2.5, "{id}: normal off by {ang}°");
     }

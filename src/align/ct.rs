@@ -11,8 +11,8 @@
 //! above it (below lie the incisor roots), anteriority from 15 mm behind
 //! to 15 mm in front of it. Within the window the bone component
 //! (8-connected) that reaches 5 mm or more behind the floor end — the palate under
-//! the nasal floor — is taken, and AMS is its most anterior pixel (the mean
-//! height of the pixels in that most anterior column).
+//! the nasal floor — is taken, and AMS is its most anterior pixel (the top
+//! of that most anterior column: the spine's upper edge, at the floor level).
 
 use super::AlignError;
 use super::air;
@@ -111,7 +111,7 @@ pub fn ams_from_bone(ct: &Volume<f32>, axes: &PlaneAxes, a0: f64, h0: f64) -> Op
             .map(h_of)
             .collect();
         if !hs.is_empty() {
-            let h = hs.iter().sum::<f64>() / hs.len() as f64;
+            let h = hs.iter().fold(f64::NEG_INFINITY, |m, &x| m.max(x));
             return Some(axes.at(a_of(ia), h, 0.0));
         }
     }
