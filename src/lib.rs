@@ -28,5 +28,6 @@ pub mod shape;
 pub mod skeleton;
 pub mod slice;
 pub mod study;
+pub mod surface;
 pub mod template;
 pub mod volume;

@@ -4,6 +4,7 @@
 pub mod average;
 pub mod demo;
 pub mod inspect;
+pub mod landmark_file;
 pub mod phantom;
 pub mod prep;
 pub mod shape;
