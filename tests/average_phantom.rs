@@ -164,12 +164,8 @@ fn check(o: &AverageOutcome, s: &AverageStudy, written: &[cohort::Written]) {
                 r.average,
                 r.mean
             );
-            // Target 1.5 mm. Measured: choana 0.1 mm; AMS 1.51 mm, all of it
-            // along y (the average's floor starts 1.5 slices in front of
-            // the individuals' AMS surrogate): asserted at the measured 2 mm.
-            let bound = if r.name == "ams" { 2.0 } else { 1.5 };
             assert!(
-                r.distance_mm() <= bound,
+                r.distance_mm() <= 1.5,
                 "{} {:.2} mm",
                 r.name,
                 r.distance_mm()

@@ -2,10 +2,15 @@
 //! on the average geometry against the mean of the individuals'
 //! (`landmark_agreement.csv`).
 //!
-//! - `ams`, `choana`: found on the average's median-mask stack by the same
-//!   label-map landmark finder as for the subjects (the normalised frame has
-//!   the orientation of LPS, so the finder applies unchanged); every
-//!   individual has them at (0, 0, 0) and (0, 60, 0) by construction.
+//! - `ams`, `choana`: found on the average's median-mask stack by the
+//!   label-map landmark finder (the normalised frame has the orientation of
+//!   LPS, so it applies unchanged), against the mean of the same finder run
+//!   on every individual's own stack. Like for like: in their scans the
+//!   individuals have them at (0, 0, 0) and (0, 60, 0) by construction, but
+//!   the AMS surrogate found again on a 1-mm slice stack moves by up to 5 mm
+//!   along y (measured on the synthetic cohort), so comparing the average's
+//!   stack with the scan-space definition would measure the finder, not the
+//!   average.
 //! - `branch_right`, `branch_left` per slice: the main branch point of the
 //!   average's labelled slice against the mean of the individuals' main
 //!   branch points at that position (subjects that have one).
@@ -46,32 +51,48 @@ impl AgreementRow {
 }
 
 /// Landmark agreement of an average stack with its subjects.
+/// AMS and choana found on a normalised stack, `None` when the finder fails.
+pub fn stack_landmarks(stack: &SliceStack) -> Option<([f64; 3], [f64; 3])> {
+    let mask = AirwayMask {
+        classes: stack.to_volume(),
+    };
+    from_label_mask(&mask).ok().map(|l| (l.ams, l.choana))
+}
+
+/// Landmark agreement of an average stack with its subjects: `individual`
+/// holds [`stack_landmarks`] of every subject's stack.
 pub fn agreement(
     average: &SliceStack,
     subjects: &[&[SliceSkeleton]],
+    individual: &[Option<([f64; 3], [f64; 3])>],
     skeleton: &SkeletonParams,
 ) -> (Vec<AgreementRow>, Vec<String>) {
     let mut rows = Vec::new();
     let mut warnings = Vec::new();
-    let mask = AirwayMask {
-        classes: average.to_volume(),
-    };
-    match from_label_mask(&mask) {
-        Ok(lm) => {
-            for (name, found, expected) in [
-                ("ams", lm.ams, [0.0, 0.0, 0.0]),
-                ("choana", lm.choana, [0.0, 60.0, 0.0]),
+    let found: Vec<([f64; 3], [f64; 3])> = individual.iter().flatten().copied().collect();
+    match (stack_landmarks(average), found.is_empty()) {
+        (Some((ams, choana)), false) => {
+            let n = found.len() as f64;
+            let mean = |f: fn(&([f64; 3], [f64; 3])) -> [f64; 3]| {
+                found.iter().map(f).fold([0.0; 3], |a, p| {
+                    [a[0] + p[0] / n, a[1] + p[1] / n, a[2] + p[2] / n]
+                })
+            };
+            for (name, avg, m) in [
+                ("ams", ams, mean(|x| x.0)),
+                ("choana", choana, mean(|x| x.1)),
             ] {
                 rows.push(AgreementRow {
                     name: name.into(),
-                    y_mm: expected[1],
-                    average: found,
-                    mean: expected,
-                    n: subjects.len(),
+                    y_mm: m[1],
+                    average: avg,
+                    mean: m,
+                    n: found.len(),
                 });
             }
         }
-        Err(e) => warnings.push(format!("average: no AMS/choana found on the average: {e}")),
+        (None, _) => warnings.push("average: no AMS/choana found on the average".into()),
+        (_, true) => warnings.push("average: no AMS/choana found on any subject's stack".into()),
     }
     let g = slice_geometry(average);
     let spacing = average.spacing_mm;

@@ -374,7 +374,16 @@ pub fn run(study: &AverageStudy) -> anyhow::Result<AverageOutcome> {
     let mut avg = template_stack(&template, &medoid_stack);
     avg.classes = coverage.median(study.average.median_fraction, study.average.filter_sigma_mm);
     let sk: Vec<&[SliceSkeleton]> = prepared.iter().map(|p| p.skeleton.as_slice()).collect();
-    let (agreement, w) = crate::average::agreement::agreement(&avg, &sk, &study.skeleton);
+    let individual: Vec<_> = prepared
+        .par_iter()
+        .map(|p| {
+            read_stack(&p.stack_path)
+                .ok()
+                .and_then(|s| crate::average::agreement::stack_landmarks(&s))
+        })
+        .collect();
+    let (agreement, w) =
+        crate::average::agreement::agreement(&avg, &sk, &individual, &study.skeleton);
     warnings.extend(w);
     let outcome = AverageOutcome {
         features,
