@@ -51,8 +51,11 @@ impl AgreementRow {
 }
 
 /// Landmark agreement of an average stack with its subjects.
+/// AMS and choana (mm, normalised frame).
+pub type AmsChoana = ([f64; 3], [f64; 3]);
+
 /// AMS and choana found on a normalised stack, `None` when the finder fails.
-pub fn stack_landmarks(stack: &SliceStack) -> Option<([f64; 3], [f64; 3])> {
+pub fn stack_landmarks(stack: &SliceStack) -> Option<AmsChoana> {
     let mask = AirwayMask {
         classes: stack.to_volume(),
     };
@@ -64,16 +67,16 @@ pub fn stack_landmarks(stack: &SliceStack) -> Option<([f64; 3], [f64; 3])> {
 pub fn agreement(
     average: &SliceStack,
     subjects: &[&[SliceSkeleton]],
-    individual: &[Option<([f64; 3], [f64; 3])>],
+    individual: &[Option<AmsChoana>],
     skeleton: &SkeletonParams,
 ) -> (Vec<AgreementRow>, Vec<String>) {
     let mut rows = Vec::new();
     let mut warnings = Vec::new();
-    let found: Vec<([f64; 3], [f64; 3])> = individual.iter().flatten().copied().collect();
+    let found: Vec<AmsChoana> = individual.iter().flatten().copied().collect();
     match (stack_landmarks(average), found.is_empty()) {
         (Some((ams, choana)), false) => {
             let n = found.len() as f64;
-            let mean = |f: fn(&([f64; 3], [f64; 3])) -> [f64; 3]| {
+            let mean = |f: fn(&AmsChoana) -> [f64; 3]| {
                 found.iter().map(f).fold([0.0; 3], |a, p| {
                     [a[0] + p[0] / n, a[1] + p[1] / n, a[2] + p[2] / n]
                 })
