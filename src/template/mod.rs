@@ -313,7 +313,7 @@ impl TemplateSlice {
             .collect();
         let xz: Vec<[f64; 2]> = control.iter().map(|c| c.xz).collect();
         let mut points = TemplatePoints::new(&xz, reg_points, min_thickness_mm);
-        if points.spline.is_ok() && control.iter().all(|c| c.side == Side::Common) {
+        if !control.is_empty() && control.iter().all(|c| c.side == Side::Common) {
             // A nasopharynx slice: its skeleton is the medial axis of one
             // convex blob, and a spline through it does not keep the blob's
             // extent (on the 20-subject synthetic cohort the median mask fell
