@@ -68,7 +68,6 @@ pub fn add_subject(
     stack: &SliceStack,
     regs: &[Option<Registration>],
     means: &[Option<Vec<[f64; 2]>>],
-    _deformation: Deformation,
     grid_px: usize,
 ) {
     let grid = stack_grid(stack);

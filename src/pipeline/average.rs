@@ -103,6 +103,8 @@ pub struct AverageOutcome {
     pub features: Vec<crate::average::features::FeatureRow>,
     /// Landmark agreement rows.
     pub agreement: Vec<crate::average::agreement::AgreementRow>,
+    /// The average geometry: the median-mask stack on the template's slices.
+    pub average: SliceStack,
 }
 
 fn progress(n: usize, what: &str) -> indicatif::ProgressBar {
@@ -223,7 +225,6 @@ fn run_pass(
             &stack,
             &pass.regs[k],
             &pass.means,
-            deformation,
             study.average.warp_grid_px,
         );
     }
@@ -388,6 +389,7 @@ pub fn run(study: &AverageStudy) -> anyhow::Result<AverageOutcome> {
     let outcome = AverageOutcome {
         features,
         agreement,
+        average: avg,
         prepared,
         failed,
         template_subject,
@@ -412,11 +414,8 @@ fn write_outputs(
     let figures = study.out.join("figures");
     std::fs::create_dir_all(&figures).with_context(|| format!("creating {}", figures.display()))?;
     // Stacks.
-    let mut avg = template_stack(&o.template, like);
-    avg.classes = o
-        .coverage
-        .median(study.average.median_fraction, study.average.filter_sigma_mm);
-    write_stack(&stacks.join("average.nrrd"), &avg, o.mean_ams_choana_mm)?;
+    let avg = &o.average;
+    write_stack(&stacks.join("average.nrrd"), avg, o.mean_ams_choana_mm)?;
     let tmpl = template_stack(&o.template, like);
     write_stack(&stacks.join("template.nrrd"), &tmpl, o.mean_ams_choana_mm)?;
     let freq = o.coverage.frequency(0.0);
@@ -481,7 +480,7 @@ fn write_outputs(
     crate::report::plot::save_svg_png(
         &figures.join("average_sheet"),
         &crate::report::stack_sheet::StackSheet {
-            stack: &avg,
+            stack: avg,
             step: 5,
             title: format!(
                 "Average geometry (median mask of {} subjects, λ = {}), every 5th cross-section",

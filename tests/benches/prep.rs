@@ -9,19 +9,10 @@ use rhinomorph::prep::mask::{self, MaskParams};
 use rhinomorph::prep::morph::{self, BorderMode};
 use rhinomorph::slice::{self, SliceParams};
 use rhinomorph::volume::Volume;
-use std::path::PathBuf;
 
-fn shared(rel: &str) -> Option<PathBuf> {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared")
-        .join(rel);
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!("SKIPPED: {} is absent", p.display());
-        None
-    }
-}
+#[path = "../common/mod.rs"]
+mod common;
+use common::shared;
 
 fn benches(c: &mut Criterion) {
     let (Some(ct_path), Some(lab_path)) = (

@@ -13,17 +13,9 @@ use rhinomorph::skeleton::SkeletonParams;
 use rhinomorph::template::{TemplateParams, TemplateSlice, symmetrise};
 use std::path::PathBuf;
 
-fn shared(rel: &str) -> Option<PathBuf> {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared")
-        .join(rel);
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!("SKIPPED: {} is absent", p.display());
-        None
-    }
-}
+#[path = "../common/mod.rs"]
+mod common;
+use common::shared;
 
 fn benches(c: &mut Criterion) {
     let (Some(a), Some(b)) = (

@@ -11,19 +11,10 @@ use rhinomorph::prep::mask::{self, MaskParams};
 use rhinomorph::skeleton::{Method, SkeletonParams, label_stack, thin};
 use rhinomorph::slice::{self, SliceParams};
 use std::hint::black_box;
-use std::path::PathBuf;
 
-fn shared(rel: &str) -> Option<PathBuf> {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared")
-        .join(rel);
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!("SKIPPED: {} is absent", p.display());
-        None
-    }
-}
+#[path = "../common/mod.rs"]
+mod common;
+use common::shared;
 
 fn horse(c: &mut Criterion) {
     let Some(path) = shared("reference-data/skimage-horse/horse.pbm") else {
