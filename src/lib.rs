@@ -13,6 +13,7 @@
 pub mod align;
 pub mod average;
 pub mod cli;
+pub mod csa;
 pub mod frame;
 pub mod inspect;
 pub mod io;

@@ -351,10 +351,8 @@ impl ShapeParams {
     }
 }
 
-/// `[csa]`: cross-sectional areas (no parameters yet).
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct CsaParams {}
+/// `[csa]`: the CSA stage.
+pub use crate::csa::CsaParams;
 
 /// `[surface]`: the CFD surface (no parameters yet).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -419,6 +417,18 @@ impl StageParams {
         self.template.validate()?;
         self.register.validate()?;
         self.average.validate()?;
+        self.csa.validate().map_err(|e| match e {
+            crate::csa::CsaError::Param { field, problem } => ParamError {
+                section: "csa",
+                field,
+                message: problem,
+            },
+            other => ParamError {
+                section: "csa",
+                field: "",
+                message: other.to_string(),
+            },
+        })?;
         self.shape.validate()
     }
 }

@@ -342,3 +342,29 @@ fn a_bulge_of_one_passage_is_not_a_main_branch_point() {
     eprintln!("{}", render(&r.passage, Some(&r.skeleton)));
     assert!(r.warning.is_none() && r.main_branch_point.is_some());
 }
+
+/// A congested turbinate cuts the floor of the inferior meatus off within
+/// the slice; the floor lies nearer to the end of the middle meatus than to
+/// the inferior stub, but it reaches lower than everything attached to the
+/// main branch point, so it is inferior (the paper's criterion for the
+/// inferior branch), not middle by nearness.
+#[test]
+fn a_detached_floor_below_everything_is_inferior() {
+    let mut rows: Vec<String> = owned(&RIGHT[..11]);
+    for _ in 0..3 {
+        rows.push("...MM.................IIII......".into());
+    }
+    for _ in 0..2 {
+        rows.push("......................IIII......".into());
+    }
+    rows.push("................................".into());
+    for _ in 0..3 {
+        rows.push("..IIIIIIIIIIIIIIII..............".into());
+    }
+    rows.push("................................".into());
+    let (mask, chars) = image(&rows, -31.5);
+    let r = label_passages(&mask, Side::Right, &SkeletonParams::default()).unwrap();
+    eprintln!("{}", render(&r.passage, Some(&r.skeleton)));
+    assert_eq!(r.graph.components, 2);
+    assert_matches_drawing(&chars, &r.passage, "detached floor");
+}

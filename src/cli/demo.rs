@@ -67,7 +67,7 @@ pub fn run(global: &GlobalArgs, args: DemoArgs) -> anyhow::Result<()> {
     pb.finish_and_clear();
     record.params = serde_json::json!({
         "study": study.name,
-        "stages": ["phantom", "prep", "align", "slice", "skeleton", "template", "register", "average"],
+        "stages": ["phantom", "prep", "align", "slice", "skeleton", "template", "register", "average", "csa"],
         "phantom": study.generator.params,
         "groups": groups,
         "template": study.template,
@@ -100,6 +100,22 @@ pub fn run(global: &GlobalArgs, args: DemoArgs) -> anyhow::Result<()> {
     };
     let outcome = record.time("average", || crate::pipeline::average::run(&avg))?;
     super::average::record(&mut record, &outcome);
+    let csa_study = crate::pipeline::csa::CsaStudy {
+        subjects: outcome
+            .prepared
+            .iter()
+            .map(|p| crate::pipeline::csa::CsaSubject {
+                id: p.id.clone(),
+                stack_path: p.stack_path.clone(),
+                truth_path: p.truth_path.clone(),
+            })
+            .collect(),
+        average: Some((&outcome.average, outcome.mean_ams_choana_mm)),
+        skeleton: Default::default(),
+        csa: Default::default(),
+        out: args.out.clone(),
+    };
+    let csa = record.time("csa", || crate::pipeline::csa::run(&csa_study))?;
     let tables = args.out.join("tables");
     subjects_table(&written).write(&tables)?;
     record.write(&args.out.join("run.json"))?;
@@ -110,6 +126,7 @@ pub fn run(global: &GlobalArgs, args: DemoArgs) -> anyhow::Result<()> {
             groups.len(),
         );
         eprintln!("{}", super::average::summary(&outcome, avg.register.lambda));
+        eprintln!("{}", super::csa::summary(&csa));
         eprintln!("wrote {}", args.out.display());
     }
     Ok(())

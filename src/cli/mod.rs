@@ -2,6 +2,7 @@
 //! subcommand. `src/main.rs` only parses, sets up logging and dispatches here.
 
 pub mod average;
+pub mod csa;
 pub mod demo;
 pub mod inspect;
 pub mod landmark_file;
@@ -90,6 +91,9 @@ pub enum Command {
     /// The deformable-template average of a study: template, TPS-RPM
     /// registrations, median mask, frequency atlas, overlap vs λ.
     Average(average::AverageArgs),
+    /// Cross-sectional area, wetted perimeter and hydraulic diameter per
+    /// passage of every subject and of the average; population band; figures.
+    Csa(csa::CsaArgs),
 }
 
 /// Runs a parsed command line.
@@ -104,5 +108,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Phantom(a) => phantom::run(&cli.global, a),
         Command::Skeleton(a) => skeleton::run(&cli.global, a),
         Command::Average(a) => average::run(&cli.global, a),
+        Command::Csa(a) => csa::run(&cli.global, a),
     }
 }

@@ -42,6 +42,9 @@ pub struct Prepared {
     pub skeleton: Vec<SliceSkeleton>,
     /// The cached slice stack.
     pub stack_path: PathBuf,
+    /// The ground-truth passage codes on the stack's grid, when given
+    /// (synthetic cohort; `cache_dir/truth/<id>.nrrd`).
+    pub truth_path: Option<PathBuf>,
 }
 
 /// Runs the per-subject stages on one input file and caches its stack
@@ -87,12 +90,20 @@ pub fn prepare(
         .with_context(|| path.display().to_string())?;
     let stack = crate::slice::slice(&m, &a, slice).with_context(|| path.display().to_string())?;
     let mut sk = skeletonise_stack(&stack, skeleton).with_context(|| path.display().to_string())?;
+    let mut truth_path = None;
     if let Some(tp) = truth_passages {
         let AnyVolume::U8(codes) = io::read_volume(tp, limits)? else {
             bail!("{}: a passage code volume must hold u8 codes", tp.display());
         };
         let c = crate::slice::sample_codes(&codes, &a, &stack);
         relabel_with_truth(&mut sk, &c, &stack);
+        let p = cache_dir.join("truth").join(format!("{id}.nrrd"));
+        let truth = SliceStack {
+            classes: c,
+            ..stack.clone()
+        };
+        write_stack(&p, &truth, a.ams_choana_mm)?;
+        truth_path = Some(p);
     }
     let stack_path = cache_dir.join(format!("{id}.nrrd"));
     write_stack(&stack_path, &stack, a.ams_choana_mm)?;
@@ -104,6 +115,7 @@ pub fn prepare(
         choana: lm.choana,
         skeleton: sk,
         stack_path,
+        truth_path,
     })
 }
 
@@ -167,12 +179,33 @@ pub fn write_stack(path: &Path, stack: &SliceStack, ams_choana_mm: f64) -> anyho
 
 /// Reads a stack written by [`write_stack`].
 pub fn read_stack(path: &Path) -> anyhow::Result<SliceStack> {
-    let v = io::read_volume(path, &ReadLimits::default())?;
+    Ok(read_stack_scaled(path)?.0)
+}
+
+/// Reads a stack written by [`write_stack`] with its true AMS–choana
+/// distance (mm), which gives its true size.
+pub fn read_stack_scaled(path: &Path) -> anyhow::Result<(SliceStack, f64)> {
+    let f = io::nrrd::read(path, &ReadLimits::default())?;
+    let ams_choana_mm: f64 = f
+        .key_values
+        .get("rhinomorph_ams_choana_mm")
+        .and_then(|v| v.trim().parse().ok())
+        .filter(|v: &f64| v.is_finite() && *v > 0.0)
+        .with_context(|| {
+            format!(
+                "{}: not a rhinomorph slice stack (no positive `rhinomorph_ams_choana_mm` key)",
+                path.display()
+            )
+        })?;
+    let v = f
+        .raster
+        .into_volume()
+        .map_err(|e| io::FileError::new(path, e))?;
     let AnyVolume::U8(v) = v else {
         bail!("{}: a slice stack must hold u8 classes", path.display());
     };
     let d = v.geometry.directions;
-    Ok(SliceStack {
+    let stack = SliceStack {
         origin_mm: [
             v.geometry.origin.x,
             v.geometry.origin.y,
@@ -182,5 +215,6 @@ pub fn read_stack(path: &Path) -> anyhow::Result<SliceStack> {
         spacing_mm: d[(1, 1)],
         classes: v.data,
         clipped_voxels: 0,
-    })
+    };
+    Ok((stack, ams_choana_mm))
 }

@@ -1,5 +1,6 @@
 //! Report outputs: tables (CSV + Parquet through polars), later figures and the HTML index.
 
+pub mod csa_figure;
 pub mod feature_histogram;
 pub mod overlap_figure;
 pub mod passage_figure;

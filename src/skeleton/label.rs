@@ -38,6 +38,13 @@
 //!   passage and mapped back, which is the paper's "reversed for the left"
 //!   and makes mirror images get exactly mirrored skeletons and labels
 //!   (two-subiteration thinning itself is not mirror-symmetric).
+//! - **Detached lower component**: a skeleton component that is not
+//!   connected to the main branch point and reaches lower (most negative
+//!   z) than everything that is, is `inferior` — the paper's criterion for
+//!   the inferior branch applied to a meatus that a congested turbinate cut
+//!   off within the slice (on the phantom, the nearest-curve rule gave such a
+//!   floor to the middle meatus). Other detached components go by the
+//!   nearest-curve rule.
 //! - **Middle / superior**: the middle branch is chosen among the two that are
 //!   not inferior; the remaining one is *superior* (the passage above the
 //!   middle meatus, paper Fig. 14, blue).
@@ -92,6 +99,17 @@ pub enum Passage {
     Superior,
     /// Not split: nasopharynx, or a slice without a main branch point.
     Common,
+}
+
+impl Side {
+    /// Name as written in tables (`right`, `left`, `common`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Right => "right",
+            Self::Left => "left",
+            Self::Common => "common",
+        }
+    }
 }
 
 impl Passage {
@@ -397,6 +415,36 @@ pub fn label_passages(
         }
     }
 
+    // A skeleton component apart from the main branch point's that reaches
+    // lower than all of it is inferior: the paper's own criterion for the
+    // inferior branch (the most negative minimum in the top–bottom
+    // direction), applied to a meatus a congested turbinate has cut off from
+    // the rest of the side. Other detached components go by nearness below.
+    for comp in detached_components(&graph, main) {
+        let low = |curves: &[usize]| {
+            curves
+                .iter()
+                .flat_map(|&c| graph.curves[c].pixels.iter())
+                .map(|&p| position(g, p)[1])
+                .fold(f64::INFINITY, f64::min)
+        };
+        let own = graph.curves[graph.nodes[main].curves[0]].component;
+        let attached: Vec<usize> = (0..graph.curves.len())
+            .filter(|&c| graph.curves[c].component == own)
+            .collect();
+        if low(&comp) < low(&attached) {
+            for &c in &comp {
+                curve_label[c] = Some(Passage::Inferior);
+                for &p in &graph.curves[c].pixels {
+                    if skel_label[p].is_none() {
+                        skel_label[p] = Some(Passage::Inferior);
+                        labelled.push((p, Passage::Inferior));
+                    }
+                }
+            }
+        }
+    }
+
     // Curve by curve: the unlabelled curve with an end point closest to a
     // labelled pixel takes that pixel's label.
     let ends = |c: usize| -> Vec<[usize; 2]> {
@@ -545,6 +593,22 @@ fn wall_distance_mm(mask: &Image<bool>, p: [usize; 2]) -> f64 {
         k += 1;
     }
     best
+}
+
+/// The skeleton components (as curve lists, ascending) other than the one
+/// holding node `main`.
+fn detached_components(graph: &SkeletonGraph, main: usize) -> Vec<Vec<usize>> {
+    let own = graph.nodes[main]
+        .curves
+        .first()
+        .map(|&c| graph.curves[c].component);
+    let mut by: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
+    for (c, curve) in graph.curves.iter().enumerate() {
+        if Some(curve.component) != own {
+            by.entry(curve.component).or_default().push(c);
+        }
+    }
+    by.into_values().collect()
 }
 
 /// Largest distance (mm) from node `n`'s pixel to a pixel of the arm through
