@@ -368,3 +368,37 @@ fn a_detached_floor_below_everything_is_inferior() {
     assert_eq!(r.graph.components, 2);
     assert_matches_drawing(&chars, &r.passage, "detached floor");
 }
+
+/// A middle meatus that loops back and rejoins the septal passage higher
+/// up: the septal passage above the junction continues the superior
+/// branch straight on, so it is superior — not middle, which the junction
+/// pixel's first label (passage order) would give.
+#[test]
+fn the_passage_above_a_rejoining_middle_meatus_is_superior() {
+    let mut rows: Vec<String> = Vec::new();
+    for _ in 0..6 {
+        rows.push(".........................SSSS......".into());
+    }
+    rows.push(".........................++++......".into());
+    for _ in 0..2 {
+        rows.push("...MMMMMMMMMMMMMMMMMMMMM+++++......".into());
+    }
+    for _ in 0..6 {
+        rows.push("...MM....................SSSS......".into());
+    }
+    for _ in 0..2 {
+        rows.push("...MMMMMMMMMMMMMMMMMMMMM+++++......".into());
+    }
+    rows.push(".........................++++......".into());
+    for _ in 0..3 {
+        rows.push(".........................IIII......".into());
+    }
+    for _ in 0..6 {
+        rows.push("..IIIIIIIIIIIIIIIIIIIIIIIIIII......".into());
+    }
+    rows.push("...................................".into());
+    let (mask, chars) = image(&rows, -34.5);
+    let r = label_passages(&mask, Side::Right, &SkeletonParams::default()).unwrap();
+    eprintln!("{}", render(&r.passage, Some(&r.skeleton)));
+    assert_matches_drawing(&chars, &r.passage, "rejoining middle meatus");
+}

@@ -45,6 +45,11 @@
 //!   off within the slice (on the phantom, the nearest-curve rule gave such a
 //!   floor to the middle meatus). Other detached components go by the
 //!   nearest-curve rule.
+//! - **Junctions of labelled curves**: a curve whose end is a junction where
+//!   curves of different passages meet (a skeleton loop, e.g. a middle
+//!   meatus that rejoins the septal passage higher up) takes the label of
+//!   the curve it continues most straightly, rather than the junction
+//!   pixel's first label.
 //! - **Middle / superior**: the middle branch is chosen among the two that are
 //!   not inferior; the remaining one is *superior* (the passage above the
 //!   middle meatus, paper Fig. 14, blue).
@@ -485,7 +490,12 @@ pub fn label_passages(
                     .then(a.cmp(&b))
             });
         let Some(c) = next else { break };
-        let lab = best[c].1;
+        let mut lab = best[c].1;
+        if best[c].0 <= join_mm(g) {
+            if let Some(l) = straightest_continuation(&graph, g, c, &curve_label) {
+                lab = l;
+            }
+        }
         curve_label[c] = Some(lab);
         let mut new = Vec::new();
         for &p in &graph.curves[c].pixels {
@@ -593,6 +603,81 @@ fn wall_distance_mm(mask: &Image<bool>, p: [usize; 2]) -> f64 {
         k += 1;
     }
     best
+}
+
+/// Curve ends this close count as one junction: 1 mm, or 1.5 diagonal
+/// pixel steps on coarse grids.
+fn join_mm(g: &Geometry2) -> f64 {
+    let diagonal = (g.directions * nalgebra::Vector2::new(1.0, 1.0))
+        .norm()
+        .max((g.directions * nalgebra::Vector2::new(1.0, -1.0)).norm());
+    (1.5 * diagonal).max(1.0)
+}
+
+/// When an end of unlabelled curve `c` is a junction where labelled curves
+/// of different passages meet (ends within [`join_mm`]; a loop of the skeleton: a middle meatus
+/// that rejoins the septal passage), the label of the one that `c`
+/// continues most straightly — smallest turn between the directions over
+/// the last 2 mm of each curve at the junction; `None` when no such choice
+/// arises. Without it the junction pixel's first label (passage order) would
+/// decide, which on the phantom gave the superior passage above such a loop
+/// to the middle meatus.
+fn straightest_continuation(
+    graph: &SkeletonGraph,
+    g: &Geometry2,
+    c: usize,
+    curve_label: &[Option<Passage>],
+) -> Option<Passage> {
+    let step = g
+        .directions
+        .column(0)
+        .norm()
+        .min(g.directions.column(1).norm());
+    let k = ((2.0 / step).ceil() as usize).max(1);
+    // Direction along `pixels` away from its end nearest to `e`, when that
+    // end is within `join_mm` of `e` (a junction can be a cluster of nodes).
+    let inward = |pixels: &[[usize; 2]], e: [usize; 2]| -> Option<[f64; 2]> {
+        let n = pixels.len();
+        let (d0, d1) = (
+            pixel_distance_mm(g, pixels[0], e),
+            pixel_distance_mm(g, pixels[n - 1], e),
+        );
+        let (end, inner) = if d0 <= d1 {
+            (pixels[0], pixels[k.min(n - 1)])
+        } else {
+            (pixels[n - 1], pixels[n - 1 - k.min(n - 1)])
+        };
+        if d0.min(d1) > join_mm(g) {
+            return None;
+        }
+        let (a, b) = (position(g, inner), position(g, end));
+        let d = [a[0] - b[0], a[1] - b[1]];
+        let len = d[0].hypot(d[1]);
+        (len > 0.0).then(|| [d[0] / len, d[1] / len])
+    };
+    let own = &graph.curves[c].pixels;
+    let mut best: Option<(f64, Passage)> = None;
+    let mut labels = std::collections::BTreeSet::new();
+    for e in [own[0], own[own.len() - 1]] {
+        let Some(out_of_c) = inward(own, e).map(|d| [-d[0], -d[1]]) else {
+            continue;
+        };
+        for (l, curve) in graph.curves.iter().enumerate() {
+            let Some(lab) = curve_label[l] else { continue };
+            if l == c {
+                continue;
+            }
+            let Some(into_l) = inward(&curve.pixels, e) else {
+                continue;
+            };
+            labels.insert(lab);
+            let straight = out_of_c[0] * into_l[0] + out_of_c[1] * into_l[1];
+            if best.is_none_or(|b| straight > b.0 || (straight == b.0 && lab < b.1)) {
+                best = Some((straight, lab));
+            }
+        }
+    }
+    (labels.len() > 1).then_some(best?.1)
 }
 
 /// The skeleton components (as curve lists, ascending) other than the one
