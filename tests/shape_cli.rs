@@ -81,6 +81,29 @@ fn plethodon_with_groups_and_formula_writes_the_contract() {
         terms,
         vec!["species", "site", "species:site", "Residuals", "Total"]
     );
+    // group comparisons over the 4 species:site groups, and allometry
+    assert_eq!(head("pairwise.csv"), "group_a,group_b,distance,z,p");
+    let pw = std::fs::read_to_string(t.join("pairwise.csv")).unwrap();
+    assert_eq!(pw.lines().count(), 1 + 6);
+    assert!(
+        pw.lines()
+            .nth(1)
+            .unwrap()
+            .starts_with("Jord:Allo,Jord:Symp,"),
+        "{pw}"
+    );
+    assert_eq!(head("disparity.csv"), "group,n,procrustes_variance");
+    assert_eq!(
+        head("disparity_pairwise.csv"),
+        "group_a,group_b,difference,p"
+    );
+    let al = std::fs::read_to_string(t.join("allometry.csv")).unwrap();
+    let terms: Vec<&str> = al
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    assert_eq!(terms, vec!["log(csize)", "Residuals", "Total"]);
     let coords = std::fs::read_to_string(t.join("procrustes_coords.csv")).unwrap();
     assert_eq!(coords.lines().count(), 1 + 40 * 12);
     assert!(
@@ -228,6 +251,7 @@ fn one_and_two_threads_give_identical_tables() {
     let s = Sliders {
         curves: data::read_curves(&geo("hummingbirds_curves.csv").unwrap()).unwrap(),
         surfaces: vec![],
+        planes: vec![],
     };
     let tables = |threads: usize| -> Vec<(String, Vec<u8>)> {
         let pool = rayon::ThreadPoolBuilder::new()
@@ -247,7 +271,7 @@ fn one_and_two_threads_give_identical_tables() {
             .collect()
     };
     let (a, b) = (tables(1), tables(2));
-    assert_eq!(a.len(), 4);
+    assert_eq!(a.len(), 5); // with allometry
     for ((na, ta), (nb, tb)) in a.iter().zip(&b) {
         assert_eq!(na, nb);
         assert!(ta == tb, "table {na} differs between 1 and 2 threads");

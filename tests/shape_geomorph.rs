@@ -28,6 +28,7 @@ fn sliders(name: &str) -> Sliders {
     Sliders {
         curves: data::read_curves(&p).unwrap(),
         surfaces: vec![],
+        planes: vec![],
     }
 }
 

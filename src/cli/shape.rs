@@ -1,9 +1,17 @@
 //! `rhinomorph shape --landmarks FILE.csv [--curves SLIDERS.csv]
 //! [--groups GROUPS.csv] [--formula 'shape ~ a * b'] [--aligned]
-//! [--compat geomorph] --out DIR`: GPA (with sliding semilandmarks), PCA and
-//! (with a formula) the type I Procrustes ANOVA table, written as the
+//! [--compat geomorph] --out DIR`: GPA (with sliding semilandmarks), PCA,
+//! allometry, (with a formula) the type I Procrustes ANOVA table and (with a
+//! grouping) pairwise comparisons and disparity, written as the
 //! output-contract tables under `DIR/tables/`, figures under `DIR/figures/`,
 //! the aligned coordinates as `DIR/aligned.tps`, and `DIR/run.json`.
+//!
+//! `rhinomorph shape --study-out DIR [--groups GROUPS.csv] [--formula F]
+//! [--missing drop-slice|drop-subject] [--no-fixed-landmarks]`: the shape
+//! statistics of a study whose average is in DIR (`demo --out DIR`,
+//! `average ... --out DIR`), on the nasal configurations
+//! ([`crate::pipeline::shape`]); tables and figures go into DIR (or
+//! `--out`), the run record to `shape_run.json`.
 
 use super::GlobalArgs;
 use crate::report::plot::save_svg_png;
@@ -12,7 +20,7 @@ use crate::shape::data::{self, Sliders};
 use crate::shape::{GpaParams, SlideCriterion, export, formula};
 use anyhow::Context;
 use clap::{Args, ValueEnum};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// GPA behaviour on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -37,8 +45,24 @@ pub enum SlideArg {
 #[derive(Debug, Args)]
 pub struct ShapeArgs {
     /// Landmarks in long CSV: specimen, specimen_name, landmark, x, y[, z].
-    #[arg(long, value_name = "FILE.csv")]
-    pub landmarks: PathBuf,
+    #[arg(
+        long,
+        value_name = "FILE.csv",
+        required_unless_present = "study_out",
+        conflicts_with = "study_out"
+    )]
+    pub landmarks: Option<PathBuf>,
+    /// A study output folder holding the average's tables: analyse its nasal
+    /// configurations (registered control points) instead of a landmark file.
+    #[arg(long, value_name = "DIR")]
+    pub study_out: Option<PathBuf>,
+    /// With --study-out: a slice some subject has no registration for drops
+    /// the slice (default) or the subject.
+    #[arg(long, value_enum, default_value_t = MissingArg::DropSlice)]
+    pub missing: MissingArg,
+    /// With --study-out: leave AMS and the choana out of the configuration.
+    #[arg(long)]
+    pub no_fixed_landmarks: bool,
     /// Sliding semilandmarks on curves: before, slide, after (1-based).
     #[arg(long, value_name = "SLIDERS.csv")]
     pub curves: Option<PathBuf>,
@@ -66,16 +90,92 @@ pub struct ShapeArgs {
     /// Seed of the permutations (same seed, same P and Z).
     #[arg(long, default_value_t = 1, value_name = "S")]
     pub seed: u64,
-    /// Output folder.
-    #[arg(long, value_name = "DIR")]
-    pub out: PathBuf,
+    /// Output folder (default with --study-out: that folder).
+    #[arg(long, value_name = "DIR", required_unless_present = "study_out")]
+    pub out: Option<PathBuf>,
+}
+
+/// Missing-slice policy on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum MissingArg {
+    /// Drop the slice from every subject.
+    DropSlice,
+    /// Drop the subject.
+    DropSubject,
+}
+
+fn gpa_params(args: &ShapeArgs) -> GpaParams {
+    let mut g = match args.compat {
+        CompatArg::Converged => GpaParams::default(),
+        CompatArg::Geomorph => GpaParams::geomorph(),
+    };
+    g.slide = match args.slide {
+        SlideArg::BendingEnergy => SlideCriterion::BendingEnergy,
+        SlideArg::ProcrustesDistance => SlideCriterion::ProcrustesDistance,
+    };
+    g
+}
+
+/// `shape --study-out DIR`.
+fn run_study(global: &GlobalArgs, args: &ShapeArgs, study: &Path) -> anyhow::Result<()> {
+    use crate::pipeline::shape::{ShapeStudyParams, run_to, summary};
+    use crate::shape::nasal::{MissingSlices, NasalParams};
+    let mut record = crate::runlog::RunRecord::new("shape");
+    let groups = match &args.groups {
+        Some(g) => {
+            record.add_input(g)?;
+            Some(data::read_groups(g)?)
+        }
+        None => None,
+    };
+    let params = ShapeStudyParams {
+        nasal: NasalParams {
+            fixed_landmarks: !args.no_fixed_landmarks,
+            missing: match args.missing {
+                MissingArg::DropSlice => MissingSlices::DropSlice,
+                MissingArg::DropSubject => MissingSlices::DropSubject,
+            },
+            ..NasalParams::default()
+        },
+        analysis: AnalysisParams {
+            gpa: gpa_params(args),
+            permutations: args.permutations,
+            seed: args.seed,
+            ..AnalysisParams::default()
+        },
+        formula: args.formula.clone(),
+        ..ShapeStudyParams::default()
+    };
+    record.params = serde_json::to_value(&params)?;
+    record.seed = Some(args.seed);
+    let out = args.out.clone().unwrap_or_else(|| study.to_path_buf());
+    let outcome = run_to(study, &out, groups.as_ref(), &params)?;
+    record.timings.extend(outcome.timings.iter().cloned());
+    for (s, r) in &outcome.dataset.dropped_subjects {
+        record.subjects.push(crate::runlog::SubjectStatus {
+            subject: s.clone(),
+            status: "excluded".into(),
+            reason: r.clone(),
+        });
+    }
+    record.write(&out.join("shape_run.json"))?;
+    if !global.quiet {
+        eprintln!("{}", summary(&outcome));
+        eprintln!("wrote {}", out.display());
+    }
+    Ok(())
 }
 
 /// Runs `shape`.
 pub fn run(global: &GlobalArgs, args: ShapeArgs) -> anyhow::Result<()> {
+    if let Some(study) = args.study_out.clone() {
+        return run_study(global, &args, &study);
+    }
+    let landmarks = args.landmarks.clone().expect("clap requires --landmarks");
+    let out_dir = args.out.clone().expect("clap requires --out");
     let mut record = crate::runlog::RunRecord::new("shape");
-    let data = data::read_landmarks(&args.landmarks)?;
-    record.add_input(&args.landmarks)?;
+    let data = data::read_landmarks(&landmarks)?;
+    record.add_input(&landmarks)?;
     let mut sliders = Sliders::default();
     if let Some(c) = &args.curves {
         sliders.curves = data::read_curves(c)?;
@@ -91,13 +191,9 @@ pub fn run(global: &GlobalArgs, args: ShapeArgs) -> anyhow::Result<()> {
             .as_ref()
             .or(args.surfaces.as_ref())
             .expect("some sliders");
-        sliders.validate(data.p(), data.k()).with_context(|| {
-            format!(
-                "{} (landmarks: {})",
-                which.display(),
-                args.landmarks.display()
-            )
-        })?;
+        sliders
+            .validate(data.p(), data.k())
+            .with_context(|| format!("{} (landmarks: {})", which.display(), landmarks.display()))?;
     }
     let groups = match &args.groups {
         Some(g) => {
@@ -113,19 +209,12 @@ pub fn run(global: &GlobalArgs, args: ShapeArgs) -> anyhow::Result<()> {
     if formula.is_some() && groups.is_none() {
         anyhow::bail!("--formula needs --groups GROUPS.csv holding the formula's variables");
     }
-    let mut params = AnalysisParams {
-        gpa: match args.compat {
-            CompatArg::Converged => GpaParams::default(),
-            CompatArg::Geomorph => GpaParams::geomorph(),
-        },
+    let params = AnalysisParams {
+        gpa: gpa_params(&args),
         aligned: args.aligned,
         permutations: args.permutations,
         seed: args.seed,
         ..AnalysisParams::default()
-    };
-    params.gpa.slide = match args.slide {
-        SlideArg::BendingEnergy => SlideCriterion::BendingEnergy,
-        SlideArg::ProcrustesDistance => SlideCriterion::ProcrustesDistance,
     };
     record.params = serde_json::to_value(&params)?;
     let analysis = record
@@ -133,19 +222,19 @@ pub fn run(global: &GlobalArgs, args: ShapeArgs) -> anyhow::Result<()> {
             analyse(&data, &sliders, groups.as_ref(), formula.as_ref(), &params)
         })
         .with_context(|| match &args.groups {
-            Some(g) => format!("{} with {}", args.landmarks.display(), g.display()),
-            None => args.landmarks.display().to_string(),
+            Some(g) => format!("{} with {}", landmarks.display(), g.display()),
+            None => landmarks.display().to_string(),
         })?;
 
-    let tables = args.out.join("tables");
-    let figures = args.out.join("figures");
+    let tables = out_dir.join("tables");
+    let figures = out_dir.join("figures");
     for d in [&tables, &figures] {
         std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
     }
     for t in analysis.tables() {
         t.write(&tables)?;
     }
-    let tps = args.out.join("aligned.tps");
+    let tps = out_dir.join("aligned.tps");
     crate::io::atomic::write_bytes(
         &tps,
         export::to_tps(&analysis.gpa.coords, &analysis.subjects).as_bytes(),
@@ -160,7 +249,7 @@ pub fn run(global: &GlobalArgs, args: ShapeArgs) -> anyhow::Result<()> {
         save_svg_png(&figures.join("tps_grid"), &analysis.tps_grid())?;
         Ok(())
     })?;
-    record.write(&args.out.join("run.json"))?;
+    record.write(&out_dir.join("run.json"))?;
     if !global.quiet {
         let g = &analysis.gpa;
         eprintln!(
@@ -183,7 +272,7 @@ pub fn run(global: &GlobalArgs, args: ShapeArgs) -> anyhow::Result<()> {
             analysis.pca.components(),
             100.0 * analysis.pca.proportions.first().copied().unwrap_or(0.0),
             100.0 * analysis.pca.proportions.get(1).copied().unwrap_or(0.0),
-            args.out.display()
+            out_dir.display()
         );
     }
     Ok(())

@@ -4,3 +4,4 @@
 
 pub mod average;
 pub mod prepare;
+pub mod shape;

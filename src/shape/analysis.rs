@@ -1,6 +1,12 @@
 //! The whole shape analysis on in-memory data: GPA (or already-aligned
-//! coordinates), PCA, optional type I Procrustes ANOVA, and the grouping used
-//! by the figures. The command line (`rhinomorph shape`) reads the files and
+//! coordinates), PCA, optional type I Procrustes ANOVA, allometry
+//! (`shape ~ log(csize)`, always), and with a grouping the pairwise
+//! distances between group means and the morphological disparity per group
+//! ([`super::pairwise`]), and the grouping used by the figures.
+//!
+//! The centroid sizes of the GPA are added to the groups table as the
+//! numeric column `csize` (unless the table has one), so formulas may use
+//! `csize` or `log(csize)` like any covariate. The command line (`rhinomorph shape`) reads the files and
 //! writes the tables and figures of [`Analysis`].
 
 use super::anova::{self, AnovaRow};
@@ -8,6 +14,7 @@ use super::data::{Groups, LandmarkSet, Sliders};
 use super::figures::{MeanShapeVectors, PcScatter, Scree, TpsGrid};
 use super::formula::Formula;
 use super::gpa::{self, GpaParams, GpaResult};
+use super::pairwise::{self, Disparity, PairwiseRow};
 use super::pca::{self, Pca, PcaParams};
 use super::{Config, ShapeError, ShapeResult, tables};
 use crate::report::table::Table;
@@ -28,6 +35,9 @@ pub struct AnalysisParams {
     pub permutations: usize,
     /// Seed of the permutations.
     pub seed: u64,
+    /// Also fit the allometry `shape ~ log(csize)` (a type I Procrustes
+    /// regression with the same permutations).
+    pub allometry: bool,
 }
 
 impl Default for AnalysisParams {
@@ -38,6 +48,7 @@ impl Default for AnalysisParams {
             aligned: false,
             permutations: 999,
             seed: 1,
+            allometry: true,
         }
     }
 }
@@ -72,6 +83,42 @@ pub struct Analysis {
     pub anova: Option<Vec<AnovaRow>>,
     /// Grouping for the figures.
     pub grouping: Option<Grouping>,
+    /// `shape ~ log(csize)` when asked for.
+    pub allometry: Option<Vec<AnovaRow>>,
+    /// Distances between group means (with a grouping of ≥ 2 levels).
+    pub pairwise: Option<Vec<PairwiseRow>>,
+    /// Procrustes variance per group (with a grouping of ≥ 2 levels).
+    pub disparity: Option<Disparity>,
+}
+
+/// The groups table with the centroid sizes as a numeric column `csize`
+/// (kept as is when it already has one); without a table, one holding only
+/// `csize`.
+pub fn with_centroid_size(groups: Option<&Groups>, specimens: &[String], cs: &[f64]) -> Groups {
+    let mut g = groups.cloned().unwrap_or(Groups {
+        columns: Vec::new(),
+        rows: Default::default(),
+    });
+    if g.columns.iter().any(|c| c == "csize") {
+        return g;
+    }
+    let fresh = g.columns.is_empty();
+    g.columns.push("csize".into());
+    let width = g.columns.len();
+    for (s, c) in specimens.iter().zip(cs) {
+        // a specimen missing from a given table stays missing (an error
+        // when a formula needs it)
+        if let Some(r) = g.rows.get_mut(s) {
+            r.push(format!("{c:e}"));
+        } else if fresh {
+            g.rows.insert(s.clone(), vec![format!("{c:e}")]);
+        }
+    }
+    // rows of specimens not in the landmark set keep the column count
+    for r in g.rows.values_mut() {
+        r.resize(width, String::new());
+    }
+    g
 }
 
 /// The grouping: the factors of the formula joined by `:`, else the first
@@ -131,7 +178,9 @@ pub fn analyse(
         return Err(ShapeError::Params("a formula needs a groups table".into()));
     }
     if let (Some(f), Some(g)) = (formula, groups) {
-        f.check_columns(&g.columns)?;
+        let mut cols = g.columns.clone();
+        cols.push("csize".into());
+        f.check_columns(&cols)?;
     }
     let grouping = match groups {
         Some(g) => grouping(data, g, formula)?,
@@ -160,17 +209,51 @@ pub fn analyse(
         gpa::gpa(data, sliders, &params.gpa)?
     };
     let pca = pca::pca(&gpa.coords, &params.pca)?;
-    let anova = match (formula, groups) {
-        (Some(f), Some(g)) => Some(anova::anova_type1(
-            &pca::two_d_array(&gpa.coords),
+    let y = pca::two_d_array(&gpa.coords);
+    let with_cs = with_centroid_size(groups, &data.specimens, &gpa.centroid_size);
+    let anova = match formula {
+        Some(f) => Some(anova::anova_type1(
+            &y,
             f,
-            g,
+            &with_cs,
             &data.specimens,
             &data.names,
             params.permutations,
             params.seed,
         )?),
-        _ => None,
+        None => None,
+    };
+    let allometry = if params.allometry && data.n() >= 3 {
+        let f = super::formula::parse("shape ~ log(csize)")?;
+        let cs_only = with_centroid_size(None, &data.specimens, &gpa.centroid_size);
+        Some(anova::anova_type1(
+            &y,
+            &f,
+            &cs_only,
+            &data.specimens,
+            &data.names,
+            params.permutations,
+            params.seed,
+        )?)
+    } else {
+        None
+    };
+    let (pairwise, disparity) = match &grouping {
+        Some(g) if g.levels.iter().any(|l| *l != g.levels[0]) => (
+            Some(pairwise::pairwise(
+                &y,
+                &g.levels,
+                params.permutations,
+                params.seed,
+            )),
+            Some(pairwise::disparity(
+                &y,
+                &g.levels,
+                params.permutations,
+                params.seed,
+            )),
+        ),
+        _ => (None, None),
     };
     Ok(Analysis {
         subjects: data.names.clone(),
@@ -178,6 +261,9 @@ pub fn analyse(
         pca,
         anova,
         grouping,
+        allometry,
+        pairwise,
+        disparity,
     })
 }
 
@@ -192,6 +278,17 @@ impl Analysis {
         ];
         if let Some(a) = &self.anova {
             t.push(tables::anova(a));
+        }
+        if let Some(a) = &self.allometry {
+            let mut a = tables::anova(a);
+            a.name = "allometry".into();
+            t.push(a);
+        }
+        if let Some(p) = &self.pairwise {
+            t.push(tables::pairwise(p));
+        }
+        if let Some(d) = &self.disparity {
+            t.extend(tables::disparity(d));
         }
         t
     }

@@ -12,7 +12,7 @@
 //! from residual randomisation ([`super::rrpp`]).
 
 use super::data::Groups;
-use super::formula::Formula;
+use super::formula::{Formula, Transform, transform};
 use super::{ShapeError, ShapeResult};
 use nalgebra::{DMatrix, DVector};
 
@@ -55,6 +55,32 @@ fn variable_columns(values: &[String]) -> Vec<DVector<f64>> {
         .skip(1)
         .map(|l| DVector::from_fn(n, |i, _| if &values[i] == *l { 1.0 } else { 0.0 }))
         .collect()
+}
+
+/// The values of a formula variable for `specimens`: the column, or for
+/// `log(x)` the natural log of the numeric column `x` (an error when a value
+/// is not a positive number).
+pub fn variable_values(
+    groups: &Groups,
+    variable: &str,
+    specimens: &[String],
+) -> ShapeResult<Vec<String>> {
+    let (base, t) = transform(variable);
+    let values = groups.column_for(base, specimens)?;
+    match t {
+        Transform::Identity => Ok(values),
+        Transform::Log => values
+            .iter()
+            .zip(specimens)
+            .map(|(v, s)| match v.parse::<f64>() {
+                Ok(x) if x > 0.0 && x.is_finite() => Ok(format!("{:e}", x.ln())),
+                _ => Err(ShapeError::Params(format!(
+                    "`{variable}`: specimen `{s}` has `{v}` in column `{base}`, \
+                     not a positive number"
+                ))),
+            })
+            .collect(),
+    }
 }
 
 /// Whether a column is a factor (any value that is not a finite number).
@@ -119,7 +145,7 @@ pub fn design(
     let n = specimens.len();
     let mut vars = std::collections::HashMap::new();
     for v in formula.variables() {
-        let values = groups.column_for(&v, specimens)?;
+        let values = variable_values(groups, &v, specimens)?;
         check_levels(&v, &values, names)?;
         vars.insert(v, variable_columns(&values));
     }

@@ -7,7 +7,8 @@
 //!   semilandmark, whose tangent runs from `before` to `after` (geomorph's
 //!   `curves` matrix);
 //! - surfaces: one column `landmark` listing surface semilandmarks;
-//! - groups: a `specimen` column plus any number of factor / covariate columns.
+//! - groups: a `specimen` (or `subject`) column plus any number of factor /
+//!   covariate columns.
 //!
 //! Parsers take text (plus the file name for messages); [`read_landmarks`] and
 //! friends are the thin file-reading wrappers. Errors name the file, the row
@@ -130,6 +131,14 @@ pub struct Sliders {
     pub curves: Vec<Slider>,
     /// Surface semilandmarks (geomorph `surfaces`), 3-D only.
     pub surfaces: Vec<usize>,
+    /// Planar groups (3-D only; empty = one bending energy of the whole
+    /// configuration). When given, the bending energy is the sum over the
+    /// groups of the 2-D thin-plate-spline energy over each group's (x, z)
+    /// reference positions — the per-slice energy of the nasal
+    /// configuration, whose points lie in coronal planes y = const — and
+    /// every sliding point must belong to one group
+    /// ([`crate::shape::sliding`]).
+    pub planes: Vec<Vec<usize>>,
 }
 
 impl Sliders {
@@ -179,6 +188,43 @@ impl Sliders {
                     row,
                     message: format!("landmark {} already slides in row {prev}", s.slide + 1),
                 });
+            }
+        }
+        if !self.planes.is_empty() {
+            if k != 3 {
+                return Err(ShapeError::Params(
+                    "planar bending-energy groups need 3-D coordinates".into(),
+                ));
+            }
+            let mut group = vec![usize::MAX; p];
+            for (g, pts) in self.planes.iter().enumerate() {
+                for &l in pts {
+                    if l >= p || group[l] != usize::MAX {
+                        return Err(ShapeError::Params(format!(
+                            "planar group {}: landmark {} is out of range or in two groups",
+                            g + 1,
+                            l + 1
+                        )));
+                    }
+                    group[l] = g;
+                }
+            }
+            if !self.surfaces.is_empty() {
+                return Err(ShapeError::Params(
+                    "planar groups slide along curves only, not on surfaces".into(),
+                ));
+            }
+            for (i, s) in self.curves.iter().enumerate() {
+                let g = group[s.slide];
+                if g == usize::MAX || group[s.before] != g || group[s.after] != g {
+                    return Err(ShapeError::Slider {
+                        row: i + 1,
+                        message: format!(
+                            "landmark {} and its tangent points must lie in one planar group",
+                            s.slide + 1
+                        ),
+                    });
+                }
             }
         }
         if !self.surfaces.is_empty() && k != 3 {
@@ -256,14 +302,14 @@ fn split_csv(line: &str) -> Vec<String> {
 }
 
 /// A parsed CSV: header and (1-based line number, fields) rows.
-type Csv = (Vec<String>, Vec<(usize, Vec<String>)>);
+pub type Csv = (Vec<String>, Vec<(usize, Vec<String>)>);
 
 /// A specimen's rows while parsing: display name and (landmark, line, coordinates).
 type SpecimenRows = (String, Vec<(usize, usize, Vec<f64>)>);
 
 /// Header + rows of a CSV text; blank lines skipped; every row must have as
 /// many fields as the header.
-fn parse_csv(text: &str, path: &Path) -> FileResult<Csv> {
+pub fn parse_csv(text: &str, path: &Path) -> FileResult<Csv> {
     let mut lines = text
         .lines()
         .enumerate()
@@ -437,7 +483,10 @@ pub fn parse_surfaces(text: &str, path: &Path) -> FileResult<Vec<usize>> {
 /// Parses a groups table keyed by `specimen`.
 pub fn parse_groups(text: &str, path: &Path) -> FileResult<Groups> {
     let (header, rows) = parse_csv(text, path)?;
-    let c_spec = column(&header, "specimen", path)?;
+    // `specimen` (geomorph layout) or `subject` (the output contract's
+    // subjects.csv)
+    let c_spec = column(&header, "specimen", path)
+        .or_else(|e| header.iter().position(|h| h == "subject").ok_or(e))?;
     let columns: Vec<String> = header
         .iter()
         .enumerate()
@@ -529,6 +578,7 @@ mod tests {
         let s = Sliders {
             curves: c,
             surfaces: vec![],
+            planes: vec![],
         };
         let e = s.validate(5, 2).unwrap_err().to_string();
         assert!(e.contains("row 2") && e.contains("landmark 9"), "{e}");

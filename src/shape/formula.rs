@@ -2,7 +2,9 @@
 //! `shape ~ a + b`, `shape ~ a * b` (= `a + b + a:b`), `a:b` interactions.
 //! Terms are ordered as R's `terms()` does: by degree (main effects, then
 //! two-way interactions, …), keeping formula order within a degree. The
-//! left-hand side names the response and is not interpreted.
+//! left-hand side names the response and is not interpreted. A variable may
+//! be written `log(x)` (natural log of the numeric column `x`, as R's
+//! `log`): allometry is `shape ~ log(csize)`.
 
 use super::{ShapeError, ShapeResult};
 
@@ -43,15 +45,42 @@ impl Formula {
     /// Checks that every variable is a column of the groups table.
     pub fn check_columns(&self, columns: &[String]) -> ShapeResult<()> {
         for v in self.variables() {
-            if !columns.contains(&v) {
+            let (base, _) = transform(&v);
+            if !columns.iter().any(|c| c == base) {
                 return Err(ShapeError::UnknownTerm {
-                    term: v,
+                    term: base.to_string(),
                     columns: columns.join(", "),
                 });
             }
         }
         Ok(())
     }
+}
+
+/// A transformation of a column written in a formula.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Transform {
+    /// The column as it is.
+    Identity,
+    /// Natural logarithm (`log(x)`).
+    Log,
+}
+
+/// The column a formula variable reads and how it is transformed
+/// (`log(csize)` → (`csize`, Log)).
+pub fn transform(variable: &str) -> (&str, Transform) {
+    match variable
+        .strip_prefix("log(")
+        .and_then(|r| r.strip_suffix(')'))
+    {
+        Some(inner) => (inner.trim(), Transform::Log),
+        None => (variable, Transform::Identity),
+    }
+}
+
+fn is_variable(s: &str) -> bool {
+    let (base, _) = transform(s);
+    is_ident(base)
 }
 
 fn is_ident(s: &str) -> bool {
@@ -98,7 +127,7 @@ pub fn parse(formula: &str) -> ShapeResult<Formula> {
         if part.is_empty() {
             return Err(err("empty term (stray `+`)".into()));
         }
-        if part.contains('-') || part.contains('(') || part.contains('^') {
+        if part.contains('-') || part.contains('^') {
             return Err(err(format!(
                 "term `{part}`: only `+`, `*` and `:` are supported"
             )));
@@ -106,12 +135,24 @@ pub fn parse(formula: &str) -> ShapeResult<Formula> {
         // a*b:c → factors of products; each `*` group expands to all subsets
         let groups: Vec<Vec<String>> = part
             .split('*')
-            .map(|g| g.split(':').map(|v| v.trim().to_string()).collect())
+            .map(|g| {
+                g.split(':')
+                    .map(|v| {
+                        let v = v.trim();
+                        match transform(v) {
+                            (base, Transform::Log) => format!("log({base})"),
+                            _ => v.to_string(),
+                        }
+                    })
+                    .collect()
+            })
             .collect();
         for g in &groups {
             for v in g {
-                if !is_ident(v) {
-                    return Err(err(format!("`{v}` is not a variable name")));
+                if !is_variable(v) {
+                    return Err(err(format!(
+                        "`{v}` is not a variable name (or `log(name)`)"
+                    )));
                 }
             }
         }
@@ -157,7 +198,12 @@ mod tests {
     fn bad_formulas_and_unknown_columns_are_errors() {
         assert!(parse("shape species").is_err());
         assert!(parse("shape ~ a + ").is_err());
-        assert!(parse("shape ~ log(a)").is_err());
+        assert!(parse("shape ~ sqrt(a)").is_err());
+        assert!(parse("shape ~ log(a b)").is_err());
+        let f = parse("shape ~ log( csize ) + g").unwrap();
+        assert_eq!(f.variables(), vec!["log(csize)", "g"]);
+        assert_eq!(transform("log(csize)"), ("csize", Transform::Log));
+        assert!(f.check_columns(&["csize".into(), "g".into()]).is_ok());
         let f = parse("shape ~ species * habitat").unwrap();
         let e = f
             .check_columns(&["species".into(), "site".into()])

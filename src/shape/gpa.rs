@@ -292,6 +292,20 @@ fn slide_all(
     criterion: SlideCriterion,
 ) -> ShapeResult<Vec<Config>> {
     match criterion {
+        SlideCriterion::BendingEnergy if !sliders.planes.is_empty() => {
+            let mats = sliding::plane_matrices(&sliders.planes, reference);
+            ya.par_iter()
+                .map(|y| {
+                    sliding::slide_be_planes(
+                        y,
+                        &sliding::directions(sliders, y),
+                        reference,
+                        &sliders.planes,
+                        &mats,
+                    )
+                })
+                .collect()
+        }
         SlideCriterion::BendingEnergy => {
             let l = sliding::bending_energy_matrix(reference)?;
             ya.par_iter()
@@ -425,8 +439,19 @@ fn geomorph_slide(
 
 /// The sliding objective of aligned unit-size configurations against their
 /// consensus: total bending energy (BE criterion) or Procrustes SS.
-fn slide_objective(ya: &[Config], m: &Config, criterion: SlideCriterion) -> ShapeResult<f64> {
+fn slide_objective(
+    ya: &[Config],
+    m: &Config,
+    sliders: &Sliders,
+    criterion: SlideCriterion,
+) -> ShapeResult<f64> {
     Ok(match criterion {
+        SlideCriterion::BendingEnergy if !sliders.planes.is_empty() => {
+            let mats = sliding::plane_matrices(&sliders.planes, m);
+            ya.iter()
+                .map(|y| sliding::plane_bending_energy(y, m, &sliders.planes, &mats))
+                .sum()
+        }
         SlideCriterion::BendingEnergy => {
             let l = sliding::bending_energy_matrix(m)?;
             ya.iter().map(|y| sliding::bending_energy(y, m, &l)).sum()
@@ -449,7 +474,7 @@ fn converged_slide(
 ) -> ShapeResult<SlideOutcome> {
     let (mut ya, mut m, mut iterations, mut q, _) =
         iterate_fixed(unit, &unit[0], params.tol, max_iter);
-    let mut objective = slide_objective(&ya, &m, params.slide)?;
+    let mut objective = slide_objective(&ya, &m, sliders, params.slide)?;
     let mut passes = 0;
     let mut converged = false;
     while passes < params.max_slide_passes {
@@ -460,7 +485,7 @@ fn converged_slide(
             renorm.push(centre_scale(s, &format!("specimen {}", i + 1))?.0);
         }
         let (ya2, m2, it, q2, _) = iterate_fixed(&renorm, &m, params.tol, max_iter);
-        let obj2 = slide_objective(&ya2, &m2, params.slide)?;
+        let obj2 = slide_objective(&ya2, &m2, sliders, params.slide)?;
         tracing::debug!(
             "converged sliding pass {}: objective {obj2:.6e}",
             passes + 1

@@ -22,6 +22,16 @@
 //! - [`formula`] and [`anova`]: model formulas (`shape ~ a * b`) checked against
 //!   the group table, and the sequential (type I) sums of squares of a
 //!   Procrustes ANOVA (permutation statistics are the next stage);
+//! - [`pairwise`]: distances between group means (RRPP `pairwise`) and
+//!   morphological disparity (geomorph `morphol.disparity`);
+//! - [`symmetry`]: bilateral asymmetry of symmetric objects (geomorph
+//!   `bilat.symmetry(object.sym = TRUE)`): symmetric and asymmetric
+//!   components, directional and fluctuating asymmetry;
+//! - [`quality`]: compactness, generalisation and specificity of the PCA
+//!   model against the number of modes;
+//! - [`nasal`]: the nasal configuration of a study — registered control
+//!   points of every template slice in 3-D, sliders within the slice planes,
+//!   left/right pairs from the symmetric template;
 //! - [`analysis`]: the whole analysis on in-memory data (used by the CLI);
 //! - [`tables`]: the output-contract tables;
 //! - [`export`]: the TPS file format (`LM=`, `ID=`) read by geomorph
@@ -40,9 +50,13 @@ pub mod export;
 pub mod figures;
 pub mod formula;
 pub mod gpa;
+pub mod nasal;
+pub mod pairwise;
 pub mod pca;
+pub mod quality;
 pub mod rrpp;
 pub mod sliding;
+pub mod symmetry;
 pub mod tables;
 pub mod tps;
 

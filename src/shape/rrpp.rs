@@ -20,6 +20,11 @@
 //!   when |λ| < 0.001), and `Z = (t_0 − mean t) / sd t` over all values,
 //!   observed included, population sd.
 //!
+//! Every statistic is a squared norm of a linear combination of the rows of
+//! `Y`, so when `Y` has more columns than rows it is replaced by the n × n
+//! matrix `Rᵀ` of the QR decomposition `Yᵀ = Q R` (`‖A Y‖ = ‖A Rᵀ‖` for any
+//! A): the same SS with n instead of p·k columns.
+//!
 //! Permutations are Fisher–Yates shuffles from a ChaCha8 stream seeded by
 //! `seed`, so runs are reproducible; they are not R's Mersenne-Twister
 //! stream, so P and Z agree with geomorph's in distribution, not digit for
@@ -30,6 +35,7 @@ use nalgebra::{DMatrix, DVector};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 
 /// Fitted values of `y` on the orthonormal columns `q`.
 fn fitted(y: &DMatrix<f64>, q: &[&DVector<f64>]) -> DMatrix<f64> {
@@ -55,9 +61,32 @@ pub fn permutations(n: usize, count: usize, seed: u64) -> Vec<Vec<usize>> {
 
 /// F of every term in every permutation: `f[b][j]`.
 pub fn permuted_f(y: &DMatrix<f64>, d: &Design, perms: &[Vec<usize>]) -> Vec<Vec<f64>> {
-    let n = y.nrows();
+    let df_res = d.df_residual(y.nrows()) as f64;
+    permuted_ss(y, d, perms)
+        .into_iter()
+        .map(|row| {
+            row.into_iter()
+                .enumerate()
+                .map(|(j, (ss, rss))| (ss / d.df(j) as f64) / (rss.max(0.0) / df_res))
+                .collect()
+        })
+        .collect()
+}
+
+/// The term's SS and the complete model's residual SS of every term in
+/// every permutation, `ss[b][j] = (SSⱼ, RSSⱼ)`, each computed on that
+/// term's RRPP data `Y*ⱼ` (see the module docs). For F ratios against
+/// another term's mean square (RRPP `anova(..., error = ...)`), divide by
+/// that term's SS of the same permutation.
+pub fn permuted_ss(y: &DMatrix<f64>, d: &Design, perms: &[Vec<usize>]) -> Vec<Vec<(f64, f64)>> {
+    let reduced;
+    let y = if y.ncols() > y.nrows() {
+        reduced = y.transpose().qr().r().transpose();
+        &reduced
+    } else {
+        y
+    };
     let terms = d.labels.len();
-    let df_res = d.df_residual(n) as f64;
     // Reduced-model fits and residuals per term.
     let red: Vec<(DMatrix<f64>, DMatrix<f64>)> = (0..terms)
         .map(|j| {
@@ -69,7 +98,7 @@ pub fn permuted_f(y: &DMatrix<f64>, d: &Design, perms: &[Vec<usize>]) -> Vec<Vec
         .collect();
     let all: Vec<DVector<f64>> = d.blocks.iter().flatten().cloned().collect();
     perms
-        .iter()
+        .par_iter()
         .map(|p| {
             (0..terms)
                 .map(|j| {
@@ -81,7 +110,7 @@ pub fn permuted_f(y: &DMatrix<f64>, d: &Design, perms: &[Vec<usize>]) -> Vec<Vec
                     }
                     let ss = block_ss(&ys, &d.blocks[j + 1]);
                     let rss = ys.norm_squared() - block_ss(&ys, &all);
-                    (ss / d.df(j) as f64) / (rss.max(0.0) / df_res)
+                    (ss, rss)
                 })
                 .collect()
         })
@@ -168,10 +197,20 @@ pub fn rrpp(
     (0..d.labels.len())
         .map(|j| {
             let col: Vec<f64> = f.iter().map(|r| r[j]).collect();
-            let ge = col.iter().filter(|v| **v >= col[0] * (1.0 - 1e-12)).count();
-            (effect_size(&col), ge as f64 / col.len() as f64)
+            (effect_size(&col), p_value(&col))
         })
         .collect()
+}
+
+/// Permutation P-value of `stat[0]` among `stat` (the observed counted):
+/// #{b : stat_b ≥ stat_0} / len, with a relative tolerance of 1e-12 for
+/// ties of the observed value with itself.
+pub fn p_value(stat: &[f64]) -> f64 {
+    let ge = stat
+        .iter()
+        .filter(|v| **v >= stat[0] * (1.0 - 1e-12))
+        .count();
+    ge as f64 / stat.len() as f64
 }
 
 #[cfg(test)]
@@ -200,6 +239,18 @@ mod tests {
             "{}",
             boxcox_lambda(&v)
         );
+    }
+
+    #[test]
+    fn the_qr_reduction_keeps_every_sum_of_squares() {
+        use rand::RngExt;
+        let mut r = ChaCha8Rng::seed_from_u64(2);
+        let n = 8;
+        let y: DMatrix<f64> = DMatrix::from_fn(n, 30, |_, _| r.random_range(-1.0..1.0));
+        let small = y.transpose().qr().r().transpose();
+        assert_eq!(small.shape(), (n, n));
+        let a: DMatrix<f64> = DMatrix::from_fn(3, n, |_, _| r.random_range(-1.0..1.0));
+        assert!(((&a * &y).norm_squared() - (&a * &small).norm_squared()).abs() < 1e-12);
     }
 
     #[test]

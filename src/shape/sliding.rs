@@ -16,6 +16,18 @@
 //! `getSurfPCs` (surfaces: the first two principal axes of the five nearest
 //! points). Sliding moves points along straight tangents: the slid points lie
 //! on the tangents, not exactly on the curves.
+//!
+//! **Planar groups** ([`Sliders::planes`], our extension for configurations
+//! made of coronal slices): the bending-energy matrix is block-diagonal, one
+//! block per group, each the 2-D TPS bending-energy matrix of the group's
+//! reference points in their (x, z) coordinates. The energy is then
+//! `Σ_g vec(y_g − ref_g)ᵀ (I_3 ⊗ L_g) vec(y_g − ref_g)` — each slice's
+//! displacement field bent over its own plane — and the sliding system
+//! splits into one small system per group, so the cost grows linearly with
+//! the number of slices instead of cubically with the number of points. A
+//! group whose reference points are too few or collinear for a 2-D spline
+//! (fewer than 4 points) slides by Procrustes distance instead. Points in no
+//! group do not slide and carry no energy.
 
 use super::data::Sliders;
 use super::{Config, ShapeError, ShapeResult};
@@ -190,6 +202,92 @@ pub fn slide_be(
     Ok(out)
 }
 
+/// The per-group 2-D bending-energy matrices of `reference` (see the module
+/// docs): `None` for a group that cannot carry a spline.
+pub fn plane_matrices(planes: &[Vec<usize>], reference: &Config) -> Vec<Option<DMatrix<f64>>> {
+    planes
+        .iter()
+        .map(|g| {
+            if g.len() < 4 {
+                return None;
+            }
+            let xz = Config::from_fn(g.len(), 2, |i, d| reference[(g[i], 2 * d)]);
+            bending_energy_matrix(&xz).ok()
+        })
+        .collect()
+}
+
+/// Rows `idx` of `y`.
+fn rows(y: &Config, idx: &[usize]) -> Config {
+    y.select_rows(idx.iter())
+}
+
+/// Total planar bending energy of `y` against `reference` with the
+/// matrices of [`plane_matrices`] (groups without a matrix: Procrustes SS).
+pub fn plane_bending_energy(
+    y: &Config,
+    reference: &Config,
+    planes: &[Vec<usize>],
+    mats: &[Option<DMatrix<f64>>],
+) -> f64 {
+    planes
+        .iter()
+        .zip(mats)
+        .map(|(g, l)| {
+            let (yg, rg) = (rows(y, g), rows(reference, g));
+            match l {
+                Some(l) => bending_energy(&yg, &rg, l),
+                None => (yg - rg).norm_squared(),
+            }
+        })
+        .sum()
+}
+
+/// One bending-energy slide of `y` with planar groups: each group's points
+/// slide along their directions against its own 2-D energy.
+pub fn slide_be_planes(
+    y: &Config,
+    dirs: &[Direction],
+    reference: &Config,
+    planes: &[Vec<usize>],
+    mats: &[Option<DMatrix<f64>>],
+) -> ShapeResult<Config> {
+    let p = y.nrows();
+    let mut group = vec![usize::MAX; p];
+    let mut local = vec![0; p];
+    for (g, pts) in planes.iter().enumerate() {
+        for (i, &l) in pts.iter().enumerate() {
+            group[l] = g;
+            local[l] = i;
+        }
+    }
+    let mut by_group: Vec<Vec<Direction>> = vec![Vec::new(); planes.len()];
+    for d in dirs {
+        let g = group[d.point];
+        if g != usize::MAX {
+            by_group[g].push(Direction {
+                point: local[d.point],
+                dir: d.dir.clone(),
+            });
+        }
+    }
+    let mut out = y.clone();
+    for ((g, gd), l) in planes.iter().zip(&by_group).zip(mats) {
+        if gd.is_empty() {
+            continue;
+        }
+        let (yg, rg) = (rows(y, g), rows(reference, g));
+        let slid = match l {
+            Some(l) => slide_be(&yg, gd, &rg, l)?,
+            None => slide_procd(&yg, gd, &rg),
+        };
+        for (i, &pt) in g.iter().enumerate() {
+            out.set_row(pt, &slid.row(i));
+        }
+    }
+    Ok(out)
+}
+
 /// One Procrustes-distance slide: remove the component of `y − ref` along
 /// each direction (geomorph `semilandmarks.slide.ProcD`: `y − U Uᵀ y_c`).
 pub fn slide_procd(y: &Config, dirs: &[Direction], reference: &Config) -> Config {
@@ -243,6 +341,7 @@ mod tests {
                 after: 1,
             }],
             surfaces: vec![],
+            planes: vec![],
         };
         let dirs = curve_directions(&s, &y);
         let be0 = bending_energy(&y, &r, &l);
@@ -252,6 +351,63 @@ mod tests {
         assert!((slid[(4, 0)] - 0.5).abs() < 1e-12 && slid[(4, 1)].abs() < 1e-15);
         let pd = slide_procd(&y, &dirs, &r);
         assert!((pd[(4, 0)] - 0.5).abs() < 1e-15);
+    }
+
+    #[test]
+    fn planar_groups_slide_each_slice_against_its_own_energy() {
+        // two coronal slices (y = 0 and y = 1) holding the same square with a
+        // mid-edge point; in each, the mid point is displaced along its edge
+        let mut r = Config::zeros(10, 3);
+        for s in 0..2 {
+            for (i, (x, z)) in [(0., 0.), (1., 0.), (1., 1.), (0., 1.), (0.5, 0.)]
+                .iter()
+                .enumerate()
+            {
+                r[(5 * s + i, 0)] = *x;
+                r[(5 * s + i, 1)] = s as f64;
+                r[(5 * s + i, 2)] = *z;
+            }
+        }
+        let mut y = r.clone();
+        y[(4, 0)] = 0.7;
+        y[(9, 0)] = 0.2;
+        let planes = vec![(0..5).collect::<Vec<_>>(), (5..10).collect()];
+        let s = Sliders {
+            curves: vec![
+                Slider {
+                    before: 0,
+                    slide: 4,
+                    after: 1,
+                },
+                Slider {
+                    before: 5,
+                    slide: 9,
+                    after: 6,
+                },
+            ],
+            surfaces: vec![],
+            planes: planes.clone(),
+        };
+        s.validate(10, 3).unwrap();
+        let mats = plane_matrices(&planes, &r);
+        assert!(mats.iter().all(Option::is_some));
+        let be0 = plane_bending_energy(&y, &r, &planes, &mats);
+        let slid = slide_be_planes(&y, &curve_directions(&s, &y), &r, &planes, &mats).unwrap();
+        assert!(be0 > 1e-4);
+        assert!(plane_bending_energy(&slid, &r, &planes, &mats) < 1e-20);
+        assert!((slid[(4, 0)] - 0.5).abs() < 1e-12 && (slid[(9, 0)] - 0.5).abs() < 1e-12);
+        // the points stay in their slice planes
+        assert!(slid[(4, 1)].abs() < 1e-15 && (slid[(9, 1)] - 1.0).abs() < 1e-15);
+        // a slider whose tangent leaves its group is rejected
+        let bad = Sliders {
+            curves: vec![Slider {
+                before: 0,
+                slide: 4,
+                after: 6,
+            }],
+            ..s
+        };
+        assert!(bad.validate(10, 3).is_err());
     }
 
     #[test]

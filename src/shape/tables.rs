@@ -1,9 +1,11 @@
 //! The output-contract tables of the shape stage (ARCHITECTURE.md, "Output
 //! contract"): `centroid_size`, `procrustes_coords`, `pca_eigenvalues`,
-//! `pc_scores` and `anova`, built as [`Table`]s (long format).
+//! `pc_scores`, `anova` (and `allometry` in the same layout), `pairwise`,
+//! `disparity` and `disparity_pairwise`, built as [`Table`]s (long format).
 
 use super::Config;
 use super::anova::AnovaRow;
+use super::pairwise::{Disparity, PairwiseRow};
 use super::pca::Pca;
 use crate::report::table::Table;
 
@@ -78,6 +80,65 @@ pub fn anova(rows: &[AnovaRow]) -> Table {
         .with("f", rows.iter().map(|r| r.f).collect::<Vec<_>>())
         .with("z", rows.iter().map(|r| r.z).collect::<Vec<_>>())
         .with("p", rows.iter().map(|r| r.p).collect::<Vec<_>>())
+}
+
+/// `pairwise.csv`: group_a, group_b, distance (Procrustes units), z, p.
+pub fn pairwise(rows: &[PairwiseRow]) -> Table {
+    Table::new("pairwise")
+        .with(
+            "group_a",
+            rows.iter().map(|r| r.group_a.clone()).collect::<Vec<_>>(),
+        )
+        .with(
+            "group_b",
+            rows.iter().map(|r| r.group_b.clone()).collect::<Vec<_>>(),
+        )
+        .with(
+            "distance",
+            rows.iter().map(|r| r.distance).collect::<Vec<_>>(),
+        )
+        .with("z", rows.iter().map(|r| r.z).collect::<Vec<_>>())
+        .with("p", rows.iter().map(|r| r.p).collect::<Vec<_>>())
+}
+
+/// `disparity.csv` (group, n, procrustes_variance) and
+/// `disparity_pairwise.csv` (group_a, group_b, difference, p).
+pub fn disparity(d: &Disparity) -> [Table; 2] {
+    [
+        Table::new("disparity")
+            .with(
+                "group",
+                d.groups.iter().map(|g| g.group.clone()).collect::<Vec<_>>(),
+            )
+            .with("n", d.groups.iter().map(|g| g.n).collect::<Vec<_>>())
+            .with(
+                "procrustes_variance",
+                d.groups
+                    .iter()
+                    .map(|g| g.procrustes_variance)
+                    .collect::<Vec<_>>(),
+            ),
+        Table::new("disparity_pairwise")
+            .with(
+                "group_a",
+                d.pairs
+                    .iter()
+                    .map(|r| r.group_a.clone())
+                    .collect::<Vec<_>>(),
+            )
+            .with(
+                "group_b",
+                d.pairs
+                    .iter()
+                    .map(|r| r.group_b.clone())
+                    .collect::<Vec<_>>(),
+            )
+            .with(
+                "difference",
+                d.pairs.iter().map(|r| r.difference).collect::<Vec<_>>(),
+            )
+            .with("p", d.pairs.iter().map(|r| r.p).collect::<Vec<_>>()),
+    ]
 }
 
 #[cfg(test)]

@@ -1,6 +1,11 @@
 //! Benchmarks of the shape engine on synthetic data (seeded): GPA with
-//! bending-energy sliding for 50 specimens × 500 semilandmarks (2-D), and the
-//! PCA of the aligned coordinates (n = 50 ≪ p·k = 1000: Gram route).
+//! bending-energy sliding for 50 specimens × 500 semilandmarks (2-D), the
+//! PCA of the aligned coordinates (n = 50 ≪ p·k = 1000: Gram route), and on
+//! a synthetic nasal configuration of the real cohort's size (27 subjects,
+//! 80 coronal slices of 26 control points + AMS and choana = 2 082 points in
+//! 3-D, 1 920 sliding within their slices): the GPA with per-slice
+//! bending-energy sliding, and the Procrustes ANOVA `shape ~ group` with 999
+//! RRPP permutations.
 //!
 //! Run with `cargo bench --bench shape -- --noplot` (or, reusing the release
 //! build, `cargo test --release --bench shape -- --bench --noplot`); criterion's
@@ -9,8 +14,9 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rhinomorph::shape::data::{LandmarkSet, Slider, Sliders};
-use rhinomorph::shape::{Config, GpaParams, PcaParams, gpa, pca};
+use rhinomorph::shape::data::{Groups, LandmarkSet, Slider, Sliders};
+use rhinomorph::shape::nasal::{NasalParams, RegisteredPoint, TemplatePoint, nasal_configurations};
+use rhinomorph::shape::{Config, GpaParams, PcaParams, anova, formula, gpa, pca};
 use std::hint::black_box;
 
 const N: usize = 50;
@@ -49,8 +55,99 @@ fn synthetic() -> (LandmarkSet, Sliders) {
         Sliders {
             curves,
             surfaces: vec![],
+            planes: vec![],
         },
     )
+}
+
+/// A nasal-like cohort: 80 slices, each a right arc of 12 control points
+/// (10 sliding), its mirror on the left and 2 midline points; subjects
+/// differ by smooth random widenings and a group shift.
+fn nasal() -> (LandmarkSet, Sliders, Groups) {
+    let mut template = Vec::new();
+    for j in 0..80 {
+        let y = j as f64;
+        let mut pts: Vec<(String, f64, f64, Option<usize>, Option<usize>)> = Vec::new();
+        for (side, sign, off) in [("right", -1.0, 0), ("left", 1.0, 12)] {
+            for i in 0..12 {
+                let t = std::f64::consts::PI * i as f64 / 11.0;
+                let (x, z) = (sign * (3.0 + 2.0 * t.sin()), -10.0 + 20.0 * i as f64 / 11.0);
+                let nb = (i > 0 && i < 11).then_some((off + i, off + i + 2));
+                pts.push((side.into(), x, z, nb.map(|v| v.0), nb.map(|v| v.1)));
+            }
+        }
+        pts.push(("common".into(), 0.0, -12.0, None, None));
+        pts.push(("common".into(), 0.0, 12.0, None, None));
+        for (k, (side, x, z, b, a)) in pts.into_iter().enumerate() {
+            template.push(TemplatePoint {
+                y_mm: y,
+                point: k + 1,
+                side,
+                passage: "common".into(),
+                x,
+                z,
+                before: b,
+                after: a,
+            });
+        }
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(27);
+    let mut reg = Vec::new();
+    let mut d = std::collections::BTreeMap::new();
+    let mut rows = std::collections::HashMap::new();
+    for s in 0..27 {
+        let id = format!("P{s:03}");
+        let (w, ph) = (0.5 * rng.random::<f64>(), rng.random::<f64>() * 6.0);
+        let shift = if s % 2 == 0 { 0.3 } else { 0.0 };
+        for t in &template {
+            let widen = 1.0 + w * (t.y_mm / 15.0 + ph).sin() * 0.1;
+            reg.push(RegisteredPoint {
+                subject: id.clone(),
+                y_mm: t.y_mm,
+                point: t.point,
+                x: t.x * widen + shift * t.x.signum() + 0.1 * (rng.random::<f64>() - 0.5),
+                z: t.z + 0.1 * (rng.random::<f64>() - 0.5),
+            });
+        }
+        d.insert(id.clone(), 55.0 + 10.0 * rng.random::<f64>());
+        rows.insert(id, vec![(s % 2).to_string()]);
+    }
+    let n = nasal_configurations(&template, &reg, &d, &NasalParams::default()).unwrap();
+    (
+        n.set,
+        n.sliders,
+        Groups {
+            columns: vec!["group".into()],
+            rows,
+        },
+    )
+}
+
+fn nasal_benches(c: &mut Criterion) {
+    let (set, sliders, groups) = nasal();
+    let mut g = c.benchmark_group("shape_nasal");
+    g.sample_size(10);
+    g.bench_function("gpa_plane_sliding_27x2082_3d", |b| {
+        b.iter(|| gpa::gpa(black_box(&set), &sliders, &GpaParams::default()).unwrap())
+    });
+    let aligned = gpa::gpa(&set, &sliders, &GpaParams::default()).unwrap();
+    let y = pca::two_d_array(&aligned.coords);
+    let f = formula::parse("shape ~ group").unwrap();
+    g.bench_function("anova_rrpp_999_27x6246", |b| {
+        b.iter(|| {
+            anova::anova_type1(
+                black_box(&y),
+                &f,
+                &groups,
+                &set.specimens,
+                &set.names,
+                999,
+                1,
+            )
+            .unwrap()
+        })
+    });
+    g.finish();
 }
 
 fn benches(c: &mut Criterion) {
@@ -75,5 +172,5 @@ fn benches(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(shape, benches);
+criterion_group!(shape, benches, nasal_benches);
 criterion_main!(shape);
