@@ -230,6 +230,7 @@ impl Figure for QualityFigure {
         c.configure_mesh()
             .x_desc("modes")
             .y_desc("cumulative shape variance (%)")
+            .y_label_formatter(&|v| format!("{v:.0}"))
             .x_labels(labels)
             .x_label_formatter(&|v| format!("{}", v.round() as i64))
             .label_style((FONT, 15))

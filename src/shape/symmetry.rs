@@ -13,26 +13,29 @@
 //!    component** is the original's deviation from it, `A_i = (Y_i − Y'_i) /
 //!    2` (Procrustes units; geomorph adds the consensus to it for plotting);
 //!    a perfectly symmetric configuration has `A_i = 0`;
-//! 4. a type I Procrustes ANOVA `shape ~ ind + side + ind:side` of the 2n
-//!    aligned configurations (side = original / copy): `ind` is variation
-//!    among individuals, `side` is **directional asymmetry** (a mean
-//!    difference between left and right shared by the population, e.g. a
-//!    septum deviated to the same side in most subjects), `ind:side` is
-//!    **fluctuating asymmetry** (individual asymmetries about the mean one).
-//!    As in geomorph, `ind` and `side` are tested against `ind:side`
-//!    (`F = MS_term / MS_ind:side`); `ind:side` is tested against the
-//!    residuals, which exist only with replicate digitisations — with one
-//!    configuration per individual its residual df are 0 and it gets no F.
-//!    Z and P come from RRPP ([`super::rrpp`]): every term's SS in every
-//!    permutation from its reduced model's permuted residuals, F formed with
-//!    the error term's SS of the same permutation (RRPP `anova(fit, error =
-//!    c("ind:side", "ind:side"))`).
+//! 4. a type I Procrustes ANOVA of the 2n aligned configurations with
+//!    individual (`ind`) and side (original / copy) as factors, as geomorph
+//!    fits it without replicates: `shape ~ ind + side`, whose residuals
+//!    *are* the individual × side interaction. `ind` is variation among
+//!    individuals, `side` is **directional asymmetry** (a mean difference
+//!    between left and right shared by the population, e.g. a septum
+//!    deviated to the same side in most subjects), and the residual row,
+//!    labelled `ind:side`, is **fluctuating asymmetry** (individual
+//!    asymmetries about the mean one); `ind` and `side` are tested against
+//!    it, F = MS_term / MS_ind:side, with Z and P from RRPP
+//!    ([`super::rrpp`], reduced models: intercept for `ind`, `ind` for
+//!    `side`). With a single configuration per individual fluctuating
+//!    asymmetry has no error term of its own (geomorph tests it only with
+//!    replicate digitisations, which this module does not take).
+//!
+//! Unlike geomorph, whose object-symmetry GPA drops the `curves` argument,
+//! semilandmarks slide in this GPA too (they are part of how the nasal
+//! configuration is defined).
 
-use super::anova::{AnovaRow, block_ss, design};
+use super::anova::{AnovaRow, anova_type1};
 use super::data::{Groups, LandmarkSet, Sliders};
 use super::gpa::{self, GpaParams, GpaResult};
 use super::pca::two_d_array;
-use super::rrpp::{effect_size, p_value, permutations, permuted_ss};
 use super::{Config, ShapeError, ShapeResult};
 use serde::{Deserialize, Serialize};
 
@@ -60,7 +63,7 @@ impl Default for SymmetryParams {
 /// Result of [`bilat_symmetry`].
 #[derive(Debug, Clone)]
 pub struct Symmetry {
-    /// `ind`, `side`, `ind:side`, (`Residuals` when df > 0), `Total`.
+    /// `ind`, `side`, `ind:side` (the residuals), `Total`.
     pub anova: Vec<AnovaRow>,
     /// Symmetric component per individual (aligned, Procrustes units).
     pub symmetric: Vec<Config>,
@@ -160,83 +163,17 @@ pub fn bilat_symmetry(
         columns: vec!["ind".into(), "side".into()],
         rows,
     };
-    let formula = super::formula::parse("shape ~ ind * side")?;
-    let d = design(&formula, &groups, &keys, &names)?;
-    let y = two_d_array(&g.coords);
-    let mean_row = y.row_mean();
-    let mut yc = y.clone();
-    for mut r in yc.row_iter_mut() {
-        r -= &mean_row;
-    }
-    let total = yc.norm_squared();
-    let ss: Vec<f64> = (0..3).map(|j| block_ss(&y, &d.blocks[j + 1])).collect();
-    let df: Vec<usize> = (0..3).map(|j| d.df(j)).collect();
-    let df_res = d.df_residual(2 * n);
-    let rss = (total - ss.iter().sum::<f64>()).max(0.0);
-    // error term of each F: ind:side for ind and side, residuals for ind:side
-    let f_of = |ssv: &[f64], rss: f64, j: usize| -> Option<f64> {
-        let (num, den) = if j < 2 {
-            (ssv[j] / df[j] as f64, ssv[2] / df[2] as f64)
-        } else if df_res > 0 {
-            (ssv[2] / df[2] as f64, rss / df_res as f64)
-        } else {
-            return None;
-        };
-        Some(num / den)
-    };
-    let mut zp: Vec<(Option<f64>, Option<f64>)> = vec![(None, None); 3];
-    if params.permutations > 0 {
-        let perms = permutations(2 * n, params.permutations, params.seed);
-        let all = permuted_ss(&y, &d, &perms);
-        for (j, out) in zp.iter_mut().enumerate() {
-            // SS of term j and of its error term, each from its own RRPP data
-            let col: Option<Vec<f64>> = all
-                .iter()
-                .map(|b| {
-                    let ssv: Vec<f64> = b.iter().map(|v| v.0).collect();
-                    f_of(&ssv, b[2].1, j)
-                })
-                .collect();
-            if let Some(col) = col {
-                *out = (effect_size(&col), Some(p_value(&col)));
-            }
-        }
-    }
-    let labels = ["ind", "side", "ind:side"];
-    let mut table: Vec<AnovaRow> = (0..3)
-        .map(|j| AnovaRow {
-            term: labels[j].into(),
-            df: df[j],
-            ss: ss[j],
-            ms: Some(ss[j] / df[j] as f64),
-            rsq: Some(ss[j] / total),
-            f: f_of(&ss, rss, j),
-            z: zp[j].0,
-            p: zp[j].1,
-        })
-        .collect();
-    if df_res > 0 {
-        table.push(AnovaRow {
-            term: "Residuals".into(),
-            df: df_res,
-            ss: rss,
-            ms: Some(rss / df_res as f64),
-            rsq: Some(rss / total),
-            f: None,
-            z: None,
-            p: None,
-        });
-    }
-    table.push(AnovaRow {
-        term: "Total".into(),
-        df: 2 * n - 1,
-        ss: total,
-        ms: None,
-        rsq: None,
-        f: None,
-        z: None,
-        p: None,
-    });
+    let formula = super::formula::parse("shape ~ ind + side")?;
+    let mut table = anova_type1(
+        &two_d_array(&g.coords),
+        &formula,
+        &groups,
+        &keys,
+        &names,
+        params.permutations,
+        params.seed,
+    )?;
+    table[2].term = "ind:side".into();
     Ok(Symmetry {
         anova: table,
         symmetric,
@@ -381,8 +318,9 @@ mod tests {
         let side = &with.anova[1];
         assert_eq!(side.term, "side");
         assert!(side.p.unwrap() < 0.01, "{:?}", with.anova);
-        // ind:side has no residuals to be tested against (no replicates)
+        // ind:side is the residual term (no replicates)
         assert!(with.anova[2].f.is_none() && with.anova.len() == 4);
+        assert_eq!(with.anova[2].df, 19);
         let mut calm = 0;
         let mut ps = Vec::new();
         for seed in 1..=10 {
@@ -400,6 +338,10 @@ mod tests {
             ps.push(p);
             calm += usize::from(p > 0.05);
         }
+        eprintln!(
+            "side P without directional asymmetry: {ps:?}; with: {:?}",
+            side.p
+        );
         assert!(calm >= 8, "side P without directional asymmetry: {ps:?}");
     }
 }
