@@ -38,7 +38,7 @@ fn dataset(seed: u64, effect: f64) -> (LandmarkSet, Groups) {
     let names: Vec<String> = (1..=n).map(|i| format!("S{i:02}")).collect();
     for (i, name) in names.iter().enumerate() {
         let group = if i < n / 2 { "A" } else { "B" };
-        let a = r.random::<f64>() * 6.283;
+        let a = r.random::<f64>() * std::f64::consts::TAU;
         let s = 5.0 + 5.0 * r.random::<f64>();
         let (tx, ty) = (normal(&mut r), normal(&mut r));
         let mut c = Config::zeros(8, 2);

@@ -15,8 +15,11 @@ use std::path::Path;
 
 const SLICES: usize = 12;
 
-/// Template points of one slice: (side, x, z, before, after), 1-based neighbours.
-fn slice_points() -> Vec<(&'static str, f64, f64, Option<usize>, Option<usize>)> {
+/// A template point: side, x, z, before, after (1-based neighbours).
+type Point = (&'static str, f64, f64, Option<usize>, Option<usize>);
+
+/// Template points of one slice.
+fn slice_points() -> Vec<Point> {
     let mut v = Vec::new();
     for (side, sign, off) in [("right", -1.0, 0), ("left", 1.0, 8)] {
         for i in 0..8 {

@@ -473,12 +473,15 @@ fn exclusions_table(d: &NasalDataset) -> Table {
 pub fn summary(o: &ShapeStudyOutcome) -> String {
     let a = &o.analysis;
     let mut s = format!(
-        "shape: {} subjects × {} points ({} sliding), {} slice(s) and {} subject(s) dropped; PC1 {:.1} %, PC2 {:.1} %",
+        "shape: {} subjects × {} points ({} sliding), {} slice(s) and {} subject(s) dropped; GPA {} passes ({} sliding, converged {}); PC1 {:.1} %, PC2 {:.1} %",
         o.dataset.set.n(),
         o.dataset.set.p(),
         o.dataset.sliders.curves.len(),
         o.dataset.dropped_slices.len(),
         o.dataset.dropped_subjects.len(),
+        a.gpa.iterations,
+        a.gpa.sliding_passes,
+        a.gpa.converged,
         100.0 * a.pca.proportions.first().copied().unwrap_or(0.0),
         100.0 * a.pca.proportions.get(1).copied().unwrap_or(0.0),
     );

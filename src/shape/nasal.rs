@@ -216,7 +216,7 @@ pub fn nasal_configurations(
     }
     let mut dropped_subjects = Vec::new();
     let mut candidates: Vec<&str> = Vec::new();
-    for (s, _) in &subj {
+    for s in subj.keys() {
         match ams_choana_mm.get(*s) {
             Some(d) if d.is_finite() && *d > 0.0 => candidates.push(s),
             _ => dropped_subjects.push((
@@ -387,12 +387,15 @@ pub fn nasal_configurations(
     })
 }
 
+/// The mirrored part of a configuration: landmarks, sliders, pairs.
+pub type SymmetricPart = (LandmarkSet, Sliders, Vec<(usize, usize)>);
+
 impl NasalDataset {
     /// The part of the configuration with a mirror image — paired and
     /// midline points, in their order — with its sliders (those whose three
     /// points are all kept), planar groups and pairs re-indexed: the input of
     /// [`super::symmetry::bilat_symmetry`].
-    pub fn symmetric_part(&self) -> ShapeResult<(LandmarkSet, Sliders, Vec<(usize, usize)>)> {
+    pub fn symmetric_part(&self) -> ShapeResult<SymmetricPart> {
         let mut keep: Vec<usize> = self
             .pairs
             .iter()

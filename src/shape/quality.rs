@@ -274,7 +274,8 @@ impl Figure for QualityFigure {
             .light_line_style(WHITE)
             .draw()
             .map_err(e)?;
-        let series: [(&str, Vec<(f64, f64)>, RGBColor); 2] = [
+        type Series<'a> = (&'a str, Vec<(f64, f64)>, RGBColor);
+        let series: [Series; 2] = [
             (
                 "generalisation (leave-one-out)",
                 self.rows

@@ -60,6 +60,9 @@ fn synthetic() -> (LandmarkSet, Sliders) {
     )
 }
 
+/// side, x, z, before, after.
+type TemplateRow = (String, f64, f64, Option<usize>, Option<usize>);
+
 /// A nasal-like cohort: 80 slices, each a right arc of 12 control points
 /// (10 sliding), its mirror on the left and 2 midline points; subjects
 /// differ by smooth random widenings and a group shift.
@@ -67,7 +70,7 @@ fn nasal() -> (LandmarkSet, Sliders, Groups) {
     let mut template = Vec::new();
     for j in 0..80 {
         let y = j as f64;
-        let mut pts: Vec<(String, f64, f64, Option<usize>, Option<usize>)> = Vec::new();
+        let mut pts: Vec<TemplateRow> = Vec::new();
         for (side, sign, off) in [("right", -1.0, 0), ("left", 1.0, 12)] {
             for i in 0..12 {
                 let t = std::f64::consts::PI * i as f64 / 11.0;
