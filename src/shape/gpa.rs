@@ -475,6 +475,7 @@ fn converged_slide(
     let (mut ya, mut m, mut iterations, mut q, _) =
         iterate_fixed(unit, &unit[0], params.tol, max_iter);
     let mut objective = slide_objective(&ya, &m, sliders, params.slide)?;
+    tracing::debug!("converged sliding: objective before sliding {objective:.6e}");
     let mut passes = 0;
     let mut converged = false;
     while passes < params.max_slide_passes {
