@@ -91,6 +91,26 @@ fn write_study(dir: &Path, group_effect: f64, deviation: f64, seed: u64) {
     }
     std::fs::write(t.join("control_points.csv"), cp).unwrap();
     std::fs::write(t.join("subjects.csv"), subj).unwrap();
+    // an "average" stack: per slice two cavities around the arcs
+    let (nx, nz) = (41, 49);
+    let classes = ndarray::Array3::from_shape_fn((nx, SLICES, nz), |(ix, _, iz)| {
+        let (x, z) = (-10.0 + 0.5 * ix as f64, -12.0 + 0.5 * iz as f64);
+        if x.abs() > 2.0 && x.abs() < 4.5 && z.abs() < 7.5 {
+            if x < 0.0 { 1 } else { 2 }
+        } else {
+            0
+        }
+    });
+    let stack = rhinomorph::slice::SliceStack {
+        classes,
+        origin_mm: [-10.0, 0.0, -12.0],
+        pixel_mm: 0.5,
+        spacing_mm: 5.0,
+        clipped_voxels: 0,
+    };
+    std::fs::create_dir_all(dir.join("stacks")).unwrap();
+    rhinomorph::pipeline::prepare::write_stack(&dir.join("stacks/average.nrrd"), &stack, 60.0)
+        .unwrap();
 }
 
 fn column(path: &Path, name: &str) -> Vec<String> {
@@ -148,6 +168,38 @@ fn group_effect_and_directional_asymmetry_are_found() {
         assert!(t.join(format!("{f}.csv")).exists(), "{f}");
     }
     assert!(dir.path().join("figures/model_quality.png").exists());
+    // ±2 SD stacks: PC1 (the group's widening of the right cavity) moves
+    // right-cavity pixels, the mean shape (0 SD) almost none
+    assert_eq!(o.pc_stacks.len(), 6);
+    let read = |p: &Path| {
+        rhinomorph::pipeline::prepare::read_stack(p)
+            .unwrap()
+            .classes
+    };
+    let avg = read(&dir.path().join("stacks/average.nrrd"));
+    let differ = |a: &ndarray::Array3<u8>, b: &ndarray::Array3<u8>| {
+        a.iter().zip(b.iter()).filter(|(x, y)| x != y).count()
+    };
+    let minus = read(&dir.path().join("stacks/shape_pc1_minus2sd.nrrd"));
+    let plus = read(&dir.path().join("stacks/shape_pc1_plus2sd.nrrd"));
+    assert_eq!(minus.shape(), avg.shape());
+    let moved = differ(&minus, &plus);
+    let zero = rhinomorph::pipeline::shape::pc_extreme_stack(
+        &rhinomorph::pipeline::prepare::read_stack(&dir.path().join("stacks/average.nrrd"))
+            .unwrap(),
+        &o.dataset,
+        &o.analysis,
+        0,
+        0.0,
+    )
+    .unwrap();
+    let still = differ(&zero.classes, &avg);
+    let cavity = avg.iter().filter(|&&c| c > 0).count();
+    eprintln!(
+        "PC1 ±2 SD stacks differ in {moved} pixels, the 0 SD stack in {still}, of {cavity} cavity pixels"
+    );
+    assert!(moved > cavity / 50, "{moved} of {cavity}");
+    assert!(still * 10 < moved, "{still} vs {moved}");
 }
 
 #[test]

@@ -23,7 +23,10 @@
 //! asymmetry, e.g. septal deviation?), `model_quality`, `shape_points` (what each
 //! point of the configuration is) and `shape_exclusions` (what = subject |
 //! slice, id, reason); under `DIR/figures/`: `pca_scatter`, `scree`,
-//! `mean_shape_pc1`, `tps_grid`, `model_quality` (SVG and PNG).
+//! `mean_shape_pc1`, `tps_grid`, `model_quality` (SVG and PNG); and, when
+//! the study has `DIR/stacks/average.nrrd`, the ±2 SD shapes along PC1–PC3
+//! as cross-section stacks `DIR/stacks/shape_pc{1,2,3}_{minus,plus}2sd.nrrd`
+//! ([`pc_extreme_stack`]), in the average's layout, for the surface export.
 
 use crate::report::plot::save_svg_png;
 use crate::report::table::Table;
@@ -35,7 +38,7 @@ use crate::shape::nasal::{
 };
 use crate::shape::quality::{QualityFigure, QualityParams, QualityRow, model_quality};
 use crate::shape::symmetry::{Symmetry, SymmetryParams, bilat_symmetry};
-use crate::shape::{formula, tables};
+use crate::shape::{Config, formula, tables};
 use anyhow::{Context, bail};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -57,6 +60,8 @@ pub struct ShapeStudyParams {
     pub symmetry: bool,
     /// Model quality settings.
     pub quality: QualityParams,
+    /// Write the ±2 SD stacks of this many PCs (0 = none).
+    pub pc_stacks: usize,
 }
 
 impl Default for ShapeStudyParams {
@@ -67,6 +72,7 @@ impl Default for ShapeStudyParams {
             formula: None,
             symmetry: true,
             quality: QualityParams::default(),
+            pc_stacks: 3,
         }
     }
 }
@@ -89,6 +95,91 @@ pub struct ShapeStudyOutcome {
     pub quality: Vec<QualityRow>,
     /// Wall time per step.
     pub timings: Vec<StageTiming>,
+    /// The ±2 SD stacks written.
+    pub pc_stacks: Vec<std::path::PathBuf>,
+}
+
+/// Scale, rotation (k × k, right-multiplied), translation (a row).
+type Similarity = (f64, nalgebra::DMatrix<f64>, nalgebra::RowDVector<f64>);
+
+/// Least-squares similarity (scale b, orthogonal R, translation t) with
+/// `to ≈ b · from · R + t` (rows are points).
+fn similarity(from: &Config, to: &Config) -> Similarity {
+    let (mf, mt) = (from.row_mean(), to.row_mean());
+    let (mut fc, mut tc) = (from.clone(), to.clone());
+    for mut r in fc.row_iter_mut() {
+        r -= &mf;
+    }
+    for mut r in tc.row_iter_mut() {
+        r -= &mt;
+    }
+    // an orthogonal map, reflections allowed: the principal-axes rotation
+    // of the GPA may have determinant −1
+    let svd = (fc.transpose() * &tc).svd(true, true);
+    let rot = svd.u.expect("u") * svd.v_t.expect("v");
+    let b = (&fc * &rot).dot(&tc) / fc.norm_squared();
+    let t = mt - (&mf * &rot) * b;
+    (b, rot, t)
+}
+
+/// The average's cross-section stack warped to the shape `k_sd` standard
+/// deviations along principal component `pc` (0-based): the PC shape is
+/// mapped from Procrustes space into the normalised frame by the
+/// similarity that best maps the consensus onto the mean normalised
+/// configuration ([`NasalDataset::mean_normalised`], where the average's
+/// control points lie), and every slice of the configuration is warped by
+/// the 2-D thin-plate spline (λ = 0, over its control points' (x, z)) from
+/// the mean to that shape — backward: each output pixel samples the
+/// average at the spline from the PC shape's points to the mean's. Slices
+/// outside the configuration, or whose points cannot carry a spline, are
+/// copied unchanged.
+pub fn pc_extreme_stack(
+    average: &crate::slice::SliceStack,
+    dataset: &NasalDataset,
+    analysis: &Analysis,
+    pc: usize,
+    k_sd: f64,
+) -> anyhow::Result<crate::slice::SliceStack> {
+    use crate::average::warp::{Grid, SliceImage, warp_classes};
+    let mean = dataset.mean_normalised();
+    let (b, rot, t) = similarity(&analysis.pca.mean_shape(), &mean);
+    let mut shape = analysis.pca.shape_at(pc, k_sd) * &rot * b;
+    for mut r in shape.row_iter_mut() {
+        r += &t;
+    }
+    let grid = Grid {
+        x0_mm: average.origin_mm[0],
+        z0_mm: average.origin_mm[2],
+        pixel_mm: average.pixel_mm,
+        nx: average.classes.shape()[0],
+        nz: average.classes.shape()[2],
+    };
+    let mut out = average.clone();
+    for g in &dataset.sliders.planes {
+        let Some(y) = dataset.points[g[0]].y_mm else {
+            continue;
+        };
+        let j = ((y - average.origin_mm[1]) / average.spacing_mm).round();
+        if !(j >= 0.0 && (j as usize) < average.len()) {
+            continue;
+        }
+        let j = j as usize;
+        let src: Vec<[f64; 2]> = g.iter().map(|&i| [shape[(i, 0)], shape[(i, 2)]]).collect();
+        let dst: Vec<[f64; 2]> = g.iter().map(|&i| [mean[(i, 0)], mean[(i, 2)]]).collect();
+        let Ok(map) = crate::register::Tps2::fit(&src, &dst, 0.0) else {
+            continue;
+        };
+        let slice = average.classes.index_axis(ndarray::Axis(1), j).to_owned();
+        let img = SliceImage {
+            classes: slice.view(),
+            grid,
+        };
+        let warped = warp_classes(&img, &grid, &map, 4);
+        out.classes
+            .index_axis_mut(ndarray::Axis(1), j)
+            .assign(&warped);
+    }
+    Ok(out)
 }
 
 fn read_csv(path: &Path) -> anyhow::Result<crate::shape::data::Csv> {
@@ -402,7 +493,26 @@ pub fn run_to(
         },
     )?;
     time("shape: tables and figures", t);
+    let t = Instant::now();
+    let avg_path = study_dir.join("stacks").join("average.nrrd");
+    let mut pc_stacks = Vec::new();
+    if params.pc_stacks > 0 && avg_path.exists() {
+        let avg = crate::pipeline::prepare::read_stack(&avg_path)?;
+        let d = ams_choana_from_stack(&avg_path)?;
+        let sdir = out_dir.join("stacks");
+        std::fs::create_dir_all(&sdir)?;
+        for pc in 0..params.pc_stacks.min(analysis.pca.components()) {
+            for (k, name) in [(-2.0, "minus"), (2.0, "plus")] {
+                let st = pc_extreme_stack(&avg, &dataset, &analysis, pc, k)?;
+                let path = sdir.join(format!("shape_pc{}_{name}2sd.nrrd", pc + 1));
+                crate::pipeline::prepare::write_stack(&path, &st, d)?;
+                pc_stacks.push(path);
+            }
+        }
+    }
+    time("shape: ±2 SD stacks", t);
     Ok(ShapeStudyOutcome {
+        pc_stacks,
         dataset,
         formula: formula_text,
         analysis,

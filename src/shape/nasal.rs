@@ -163,6 +163,9 @@ pub struct NasalDataset {
     pub midline: Vec<usize>,
     /// Per point, what it is.
     pub points: Vec<PointInfo>,
+    /// Per kept subject, the scale s = d / 60 from the normalised to the
+    /// true-size frame.
+    pub scale: Vec<f64>,
     /// Subjects left out, with the reason.
     pub dropped_subjects: Vec<(String, String)>,
     /// Slices left out (normalised y, mm) with the subjects missing them.
@@ -369,6 +372,7 @@ pub fn nasal_configurations(
         configs.push(c);
     }
     let names: Vec<String> = candidates.iter().map(|s| s.to_string()).collect();
+    let scale: Vec<f64> = candidates.iter().map(|c| s(c)).collect();
     let set = LandmarkSet::new(names.clone(), names, configs)?;
     let sliders = Sliders {
         curves,
@@ -382,6 +386,7 @@ pub fn nasal_configurations(
         pairs,
         midline,
         points,
+        scale,
         dropped_subjects,
         dropped_slices,
     })
@@ -391,6 +396,17 @@ pub fn nasal_configurations(
 pub type SymmetricPart = (LandmarkSet, Sliders, Vec<(usize, usize)>);
 
 impl NasalDataset {
+    /// The mean configuration in the normalised frame (each subject's
+    /// configuration divided by its scale, averaged): where the average's
+    /// control points are.
+    pub fn mean_normalised(&self) -> Config {
+        let mut m = Config::zeros(self.set.p(), 3);
+        for (c, s) in self.set.configs.iter().zip(&self.scale) {
+            m += c / *s;
+        }
+        m / self.set.n() as f64
+    }
+
     /// The part of the configuration with a mirror image — paired and
     /// midline points, in their order — with its sliders (those whose three
     /// points are all kept), planar groups and pairs re-indexed: the input of
