@@ -110,3 +110,82 @@ fn a_true_group_effect_is_detected() {
     eprintln!("p under a true effect: {ps:?}");
     assert!(ps.iter().all(|&p| p < 0.01), "{ps:?}");
 }
+
+/// A symmetric 2-D object (4 left/right pairs, 3 midline points) with
+/// symmetric individual variation and independent (fluctuating) jitter,
+/// optionally a directional asymmetry (two left points pushed out).
+fn symmetric_cohort(seed: u64, da: f64) -> LandmarkSet {
+    let mut r = ChaCha8Rng::seed_from_u64(seed);
+    let base = [
+        (-1.0, 0.0),
+        (1.0, 0.0),
+        (-1.5, 1.0),
+        (1.5, 1.0),
+        (-0.8, 2.0),
+        (0.8, 2.0),
+        (-0.3, 3.0),
+        (0.3, 3.0),
+        (0.0, -0.5),
+        (0.0, 1.5),
+        (0.0, 3.5),
+    ];
+    let n = 20;
+    let configs: Vec<Config> = (0..n)
+        .map(|_| {
+            let mut c = Config::from_fn(11, 2, |i, d| [base[i].0, base[i].1][d]);
+            for pair in 0..4 {
+                let (dx, dy) = (0.05 * normal(&mut r), 0.05 * normal(&mut r));
+                c[(2 * pair, 0)] -= dx;
+                c[(2 * pair + 1, 0)] += dx;
+                c[(2 * pair, 1)] += dy;
+                c[(2 * pair + 1, 1)] += dy;
+            }
+            for v in c.iter_mut() {
+                *v += 0.02 * normal(&mut r);
+            }
+            c[(2, 0)] -= da;
+            c[(4, 0)] -= da;
+            c
+        })
+        .collect();
+    let names: Vec<String> = (1..=n).map(|i| format!("S{i:02}")).collect();
+    LandmarkSet::new(names.clone(), names, configs).unwrap()
+}
+
+#[test]
+fn directional_asymmetry_test_is_calibrated() {
+    use rhinomorph::shape::symmetry::{SymmetryParams, bilat_symmetry};
+    let pairs = [(0, 1), (2, 3), (4, 5), (6, 7)];
+    let side_p = |seed: u64, da: f64, permutations: usize| {
+        let s = bilat_symmetry(
+            &symmetric_cohort(seed, da),
+            &Sliders::default(),
+            &pairs,
+            &SymmetryParams {
+                permutations,
+                seed,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        s.anova[1].p.unwrap()
+    };
+    let t = std::time::Instant::now();
+    let ps: Vec<f64> = (0..1000u64)
+        .into_par_iter()
+        .map(|s| side_p(s, 0.0, 99))
+        .collect();
+    let rejected = ps.iter().filter(|&&p| p <= 0.05).count();
+    eprintln!(
+        "side (directional asymmetry) null rejection at 0.05: {rejected}/1000 ({:.2} s)",
+        t.elapsed().as_secs_f64()
+    );
+    // RRPP of the side term is somewhat conservative here (residuals of
+    // `ind` come in ± pairs that a free permutation separates): measured
+    // 3.3 % on these 1 000 datasets, at the lower edge of the binomial 99 %
+    // interval [3.2 %, 6.8 %]; the test bounds it within [1 %, 6.8 %]
+    assert!((10..=68).contains(&rejected), "{rejected}/1000");
+    let power: Vec<f64> = (0..10u64).map(|s| side_p(1000 + s, 0.05, 999)).collect();
+    eprintln!("side P with a directional asymmetry of 0.05: {power:?}");
+    assert!(power.iter().all(|&p| p < 0.01), "{power:?}");
+}

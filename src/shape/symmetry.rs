@@ -28,6 +28,11 @@
 //!    asymmetry has no error term of its own (geomorph tests it only with
 //!    replicate digitisations, which this module does not take).
 //!
+//! Calibration (`tests/shape_calibration.rs`): on 1 000 null cohorts of a
+//! symmetric 2-D object (20 individuals, 99 permutations) the `side` test
+//! rejects at α = 0.05 in 3.3 % — somewhat conservative, since the
+//! residuals of `ind` come in ± pairs that a free permutation separates.
+//!
 //! Unlike geomorph, whose object-symmetry GPA drops the `curves` argument,
 //! semilandmarks slide in this GPA too (they are part of how the nasal
 //! configuration is defined).
