@@ -227,4 +227,25 @@ fn without_effects_nothing_is_significant_and_the_cli_runs() {
     let side = column(&t.join("asymmetry.csv"), "p");
     assert!(side[1].parse::<f64>().unwrap() > 0.01, "{side:?}");
     assert!(dir.path().join("shape_run.json").exists());
+    // a covariate from the GPA in the formula
+    let out = common::bin()
+        .args(["--quiet", "shape", "--study-out"])
+        .arg(dir.path())
+        .args([
+            "--permutations",
+            "99",
+            "--formula",
+            "shape ~ log(csize) + group",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        column(&t.join("anova.csv"), "term"),
+        vec!["log(csize)", "group", "Residuals", "Total"]
+    );
 }

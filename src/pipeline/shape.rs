@@ -605,8 +605,15 @@ pub fn summary(o: &ShapeStudyOutcome) -> String {
             r.p.map_or("–".into(), |p| format!("{p:.3}")),
         )
     };
+    let terms = |t: &[crate::shape::anova::AnovaRow]| {
+        t.iter()
+            .filter(|r| r.f.is_some())
+            .map(&row)
+            .collect::<Vec<_>>()
+            .join("; ")
+    };
     if let (Some(f), Some(t)) = (&o.formula, &a.anova) {
-        s += &format!("\n  {f}: {}", row(&t[0]));
+        s += &format!("\n  {f}: {}", terms(t));
     }
     if let Some(t) = &a.allometry {
         s += &format!("\n  allometry shape ~ log(csize): {}", row(&t[0]));
@@ -619,7 +626,7 @@ pub fn summary(o: &ShapeStudyOutcome) -> String {
         );
     }
     if let (Some(f), Some(t)) = (&o.formula, &o.asymmetry_anova) {
-        s += &format!("\n  asymmetric component, {f}: {}", row(&t[0]));
+        s += &format!("\n  asymmetric component, {f}: {}", terms(t));
     }
     s
 }

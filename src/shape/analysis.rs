@@ -134,6 +134,13 @@ fn grouping(
     };
     let mut factors = Vec::new();
     for c in candidates {
+        // log(x) is numeric, and csize (added after the GPA) too
+        let (_, t) = super::formula::transform(&c);
+        if t == super::formula::Transform::Log
+            || (c == "csize" && !groups.columns.iter().any(|g| g == "csize"))
+        {
+            continue;
+        }
         let v = groups.column_for(&c, &data.specimens)?;
         if anova::is_factor(&v) {
             factors.push((c, v));
