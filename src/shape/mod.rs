@@ -21,7 +21,8 @@
 //! - [`tps`]: thin-plate splines in 2-D and 3-D (deformation grids);
 //! - [`formula`] and [`anova`]: model formulas (`shape ~ a * b`) checked against
 //!   the group table, and the sequential (type I) sums of squares of a
-//!   Procrustes ANOVA (permutation statistics are the next stage);
+//!   Procrustes ANOVA;
+//! - [`rrpp`]: residual randomisation (RRPP) for the ANOVA's Z and P;
 //! - [`pairwise`]: distances between group means (RRPP `pairwise`) and
 //!   morphological disparity (geomorph `morphol.disparity`);
 //! - [`symmetry`]: bilateral asymmetry of symmetric objects (geomorph
