@@ -5,3 +5,4 @@
 pub mod average;
 pub mod csa;
 pub mod prepare;
+pub mod shape;
