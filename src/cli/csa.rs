@@ -38,6 +38,7 @@ pub fn summary(o: &CsaOutcome) -> String {
     let truth = o
         .truth
         .iter()
+        .filter(|t| t.passage != crate::skeleton::Passage::Common)
         .filter_map(|t| t.relative_error())
         .fold(0.0f64, |m, e| m.max(e.abs()));
     let mut s = format!(
@@ -48,7 +49,7 @@ pub fn summary(o: &CsaOutcome) -> String {
     );
     if !o.truth.is_empty() {
         s.push_str(&format!(
-            "; per-passage CSA vs ground truth: worst {:.1} %",
+            "; per-passage CSA vs ground truth (slices split in both): worst {:.1} %",
             100.0 * truth
         ));
     }

@@ -67,7 +67,7 @@ pub fn run(global: &GlobalArgs, args: DemoArgs) -> anyhow::Result<()> {
     pb.finish_and_clear();
     record.params = serde_json::json!({
         "study": study.name,
-        "stages": ["phantom", "prep", "align", "slice", "skeleton", "template", "register", "average", "csa"],
+        "stages": ["phantom", "prep", "align", "slice", "skeleton", "template", "register", "average", "csa", "shape"],
         "phantom": study.generator.params,
         "groups": groups,
         "template": study.template,
@@ -118,6 +118,15 @@ pub fn run(global: &GlobalArgs, args: DemoArgs) -> anyhow::Result<()> {
     let csa = record.time("csa", || crate::pipeline::csa::run(&csa_study))?;
     let tables = args.out.join("tables");
     subjects_table(&written).write(&tables)?;
+    // Shape statistics of the registered control points (reads subjects.csv).
+    let shape = record.time("shape", || {
+        crate::pipeline::shape::run(
+            &args.out,
+            None,
+            &crate::pipeline::shape::ShapeStudyParams::default(),
+        )
+    })?;
+    record.timings.extend(shape.timings.iter().cloned());
     record.write(&args.out.join("run.json"))?;
     if !global.quiet {
         eprintln!(
@@ -127,6 +136,7 @@ pub fn run(global: &GlobalArgs, args: DemoArgs) -> anyhow::Result<()> {
         );
         eprintln!("{}", super::average::summary(&outcome, avg.register.lambda));
         eprintln!("{}", super::csa::summary(&csa));
+        eprintln!("{}", crate::pipeline::shape::summary(&shape));
         eprintln!("wrote {}", args.out.display());
     }
     Ok(())

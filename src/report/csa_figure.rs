@@ -59,27 +59,49 @@ fn runs<T: Copy>(pts: &[T], y: impl Fn(&T) -> f64) -> Vec<Vec<T>> {
 }
 
 impl ProfileFigure {
-    /// (x range, value range) of `panels`.
+    /// (x range, value range) of `panels`. Individual outliers (a hydraulic
+    /// diameter where a side meets the nasopharynx has little wall) may
+    /// leave the plot: the value range holds the band and the average with
+    /// half their span of room, and the subjects within that.
     fn ranges(&self, panels: &[ProfilePanel]) -> ((f64, f64), (f64, f64)) {
-        let mut x = (f64::INFINITY, f64::NEG_INFINITY);
-        let mut v = (f64::INFINITY, f64::NEG_INFINITY);
-        let mut see = |a: f64, b: f64| {
-            if a.is_finite() && b.is_finite() {
-                x = (x.0.min(a), x.1.max(a));
-                v = (v.0.min(b), v.1.max(b));
+        fn see(r: &mut (f64, f64), v: f64) {
+            if v.is_finite() {
+                *r = (r.0.min(v), r.1.max(v));
             }
-        };
+        }
+        let empty = (f64::INFINITY, f64::NEG_INFINITY);
+        let (mut x, mut core, mut subjects) = (empty, empty, empty);
         for p in panels {
-            for s in &p.subjects {
-                s.iter().for_each(|&(a, b)| see(a, b));
+            for &(a, b) in p.subjects.iter().flatten() {
+                see(&mut x, a);
+                see(&mut subjects, b);
             }
-            p.average.iter().for_each(|&(a, b)| see(a, b));
-            p.band.iter().for_each(|&(a, _, _, b)| see(a, b));
+            for &(a, b) in &p.average {
+                see(&mut x, a);
+                see(&mut core, b);
+            }
+            for &(a, lo, _, hi) in &p.band {
+                see(&mut x, a);
+                see(&mut core, lo);
+                see(&mut core, hi);
+            }
         }
         if !x.0.is_finite() {
             return ((0.0, 1.0), (0.0, 1.0));
         }
         let x = (x.0, x.1.max(x.0 + 1.0));
+        let mut v = if core.0.is_finite() {
+            let room = 0.5 * (core.1 - core.0).max(1e-3);
+            (
+                subjects.0.max(core.0 - room).min(core.0),
+                subjects.1.min(core.1 + room).max(core.1),
+            )
+        } else {
+            subjects
+        };
+        if !v.0.is_finite() {
+            v = (0.0, 1.0);
+        }
         let v = if self.zero_line {
             let m = v.0.abs().max(v.1.abs()).max(1e-3) * 1.05;
             (-m, m)
@@ -94,7 +116,7 @@ impl Figure for ProfileFigure {
     fn size(&self) -> (u32, u32) {
         let rows = self.panels.len().div_ceil(self.columns.max(1)) as u32;
         let cols = self.columns.max(1) as u32;
-        (520 * cols + 40, 380 * rows + 70)
+        ((520 * cols + 40).max(1000), 380 * rows + 70)
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String>
