@@ -356,10 +356,8 @@ impl ShapeParams {
 #[serde(default, deny_unknown_fields)]
 pub struct CsaParams {}
 
-/// `[surface]`: the CFD surface (no parameters yet).
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct SurfaceParams {}
+/// `[surface]`: the CFD surface (cut planes, smoothing).
+pub use crate::surface::SurfaceParams;
 
 /// Every stage's parameters.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -419,7 +417,19 @@ impl StageParams {
         self.template.validate()?;
         self.register.validate()?;
         self.average.validate()?;
-        self.shape.validate()
+        self.shape.validate()?;
+        self.surface.validate().map_err(|e| match e {
+            crate::surface::SurfaceError::Param { field, message } => ParamError {
+                section: "surface",
+                field,
+                message,
+            },
+            other => ParamError {
+                section: "surface",
+                field: "",
+                message: other.to_string(),
+            },
+        })
     }
 }
 

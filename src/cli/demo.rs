@@ -3,7 +3,8 @@
 //! Generates the default cohort (analyses/demo.toml, embedded) into a
 //! temporary folder and runs the stages built so far into `reports/demo/`:
 //! `run.json`, `tables/subjects.csv`, and the deformable-template average
-//! (stacks, tables, figures; see `pipeline::average`). Later stages extend
+//! (stacks, tables, figures; see `pipeline::average`), and the CFD surface
+//! of the average (`meshes/`, see `pipeline::export`). Later stages extend
 //! this command.
 
 use super::GlobalArgs;
@@ -67,7 +68,7 @@ pub fn run(global: &GlobalArgs, args: DemoArgs) -> anyhow::Result<()> {
     pb.finish_and_clear();
     record.params = serde_json::json!({
         "study": study.name,
-        "stages": ["phantom", "prep", "align", "slice", "skeleton", "template", "register", "average"],
+        "stages": ["phantom", "prep", "align", "slice", "skeleton", "template", "register", "average", "surface", "export"],
         "phantom": study.generator.params,
         "groups": groups,
         "template": study.template,
@@ -100,6 +101,19 @@ pub fn run(global: &GlobalArgs, args: DemoArgs) -> anyhow::Result<()> {
     };
     let outcome = record.time("average", || crate::pipeline::average::run(&avg))?;
     super::average::record(&mut record, &outcome);
+    // The CFD surface of the average (meshes/).
+    let exported = record.time("export", || {
+        crate::pipeline::export::export(
+            &outcome.average,
+            outcome.mean_ams_choana_mm,
+            &Default::default(),
+            &args.out,
+            &crate::pipeline::export::ExportOptions {
+                provenance: serde_json::json!({ "study": study.name, "stack": "stacks/average.nrrd" }),
+                ..Default::default()
+            },
+        )
+    })?;
     let tables = args.out.join("tables");
     subjects_table(&written).write(&tables)?;
     record.write(&args.out.join("run.json"))?;
@@ -110,6 +124,7 @@ pub fn run(global: &GlobalArgs, args: DemoArgs) -> anyhow::Result<()> {
             groups.len(),
         );
         eprintln!("{}", super::average::summary(&outcome, avg.register.lambda));
+        eprintln!("{}", crate::pipeline::export::summary(&exported));
         eprintln!("wrote {}", args.out.display());
     }
     Ok(())

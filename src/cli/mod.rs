@@ -3,6 +3,7 @@
 
 pub mod average;
 pub mod demo;
+pub mod export;
 pub mod inspect;
 pub mod landmark_file;
 pub mod phantom;
@@ -90,6 +91,10 @@ pub enum Command {
     /// The deformable-template average of a study: template, TPS-RPM
     /// registrations, median mask, frequency atlas, overlap vs λ.
     Average(average::AverageArgs),
+    /// The CFD-ready surface of the study's average (or of one subject):
+    /// glTF, multi-solid and binary STL with inlet/outlet/wall patches, and
+    /// an OpenFOAM snappyHexMesh case.
+    Export(export::ExportArgs),
 }
 
 /// Runs a parsed command line.
@@ -104,5 +109,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Phantom(a) => phantom::run(&cli.global, a),
         Command::Skeleton(a) => skeleton::run(&cli.global, a),
         Command::Average(a) => average::run(&cli.global, a),
+        Command::Export(a) => export::run(&cli.global, a),
     }
 }

@@ -10,6 +10,7 @@ pub mod limits;
 pub mod mesh;
 pub mod nifti;
 pub mod nrrd;
+pub mod openfoam;
 pub mod pbm;
 pub mod png;
 

@@ -3,4 +3,5 @@
 //! reading, caching and the output layout live here.
 
 pub mod average;
+pub mod export;
 pub mod prepare;

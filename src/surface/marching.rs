@@ -41,7 +41,35 @@ pub fn iso_surface(
     geometry: &Geometry,
     level: f64,
 ) -> Result<TriMesh, MeshError> {
+    iso_surface_padded(values, geometry, level, [0.5; 3])
+}
+
+/// [`iso_surface`] with a chosen crossing position towards the padding:
+/// an edge from an inside lattice point to a padded one (outside the array
+/// along axis `a`) is crossed at fraction `pad_fraction[a]` of its length
+/// (the smallest over the axes it leaves the array by). `0.5` everywhere is
+/// [`iso_surface`]; `0.0` along an axis closes the surface exactly on the
+/// first and last lattice planes of that axis, so the ends are planar caps
+/// (the cut planes of [`crate::surface`]'s inlet and outlet). Vertices that
+/// coincide there are merged and the resulting degenerate triangles dropped
+/// by [`TriMesh::new`].
+pub fn iso_surface_padded(
+    values: &Array3<f64>,
+    geometry: &Geometry,
+    level: f64,
+    pad_fraction: [f64; 3],
+) -> Result<TriMesh, MeshError> {
     let (n0, n1, n2) = values.dim();
+    let dims = [n0 as i64, n1 as i64, n2 as i64];
+    let pad_s = |q: [i64; 3]| -> f64 {
+        let mut s = f64::INFINITY;
+        for a in 0..3 {
+            if q[a] < 0 || q[a] >= dims[a] {
+                s = s.min(pad_fraction[a]);
+            }
+        }
+        if s.is_finite() { s } else { 0.5 }
+    };
     // Padded lattice index p ∈ [-1, n]: value below the level outside.
     let val = |i: i64, j: i64, k: i64| -> f64 {
         if i < 0 || j < 0 || k < 0 || i >= n0 as i64 || j >= n1 as i64 || k >= n2 as i64 {
@@ -96,8 +124,8 @@ pub fn iso_surface(
                             let s = if vb.is_finite() {
                                 ((va - level) / (va - vb)).clamp(0.0, 1.0)
                             } else {
-                                // Padding: the crossing is half way, as for a 0/1 mask.
-                                0.5
+                                // Padding: half way by default, as for a 0/1 mask.
+                                pad_s(p[b])
                             };
                             let pa = Vector3::new(p[a][0] as f64, p[a][1] as f64, p[a][2] as f64);
                             let pb = Vector3::new(p[b][0] as f64, p[b][1] as f64, p[b][2] as f64);

@@ -1,4 +1,808 @@
-//! Stage `surface`: from masks and stacks to triangle meshes. So far the
-//! iso-surface extractor ([`marching`]) that the rest of the stage builds on.
+//! Stage `surface`: a CFD-ready closed surface of a slice stack (the
+//! average, or any subject), with named inlet, outlet and wall patches.
+//!
+//! Steps ([`surface_from_stack`]):
+//! 1. **Cut planes.** The inlet plane (anterior) and the outlet plane
+//!    (nasopharynx end) are coronal planes on slices of the stack
+//!    ([`SurfaceParams::inlet_y_mm`], [`SurfaceParams::outlet_y_mm`]; by
+//!    default the stack's ends moved inwards by an inset). Everything in
+//!    front of the inlet and behind the outlet is discarded.
+//! 2. **Field.** Per-slice signed distance of the airway ([`field`]),
+//!    linearly interpolated between slices (shape-based interpolation).
+//! 3. **Iso-surface** in the **true-size aligned frame** (mm; origin AMS,
+//!    +x patient left, +y AMS→choana, +z superior; normalised × AMS–choana /
+//!    60) by marching tetrahedra ([`marching::iso_surface_padded`]) with the
+//!    two end slices closed exactly on their planes: the caps are planar by
+//!    construction and share their rim vertices with the wall.
+//! 4. **Components**: components smaller than
+//!    [`SurfaceParams::min_component_fraction`] of the largest (by |volume|)
+//!    are removed and reported; if more than one remains the stack is in
+//!    disconnected pieces, an error.
+//! 5. **Taubin λ|μ smoothing** ([`smooth`]) with cap vertices held to their
+//!    planes, stopping before the enclosed volume changes by more than
+//!    [`SurfaceParams::max_volume_change`]. Where smoothing makes triangles
+//!    intersect ([`check`]), the vertices of those triangles and their
+//!    neighbours are returned to their unsmoothed positions (repeated until
+//!    none is left, at most 8 rounds).
+//! 6. **Patches**: cap triangles on the inlet plane are split by side (the
+//!    side of the stack's pixel component under them: classes 1 right,
+//!    2 left, otherwise the sign of x) into `inlet_right` and `inlet_left`;
+//!    cap triangles on the outlet plane are `outlet`; the rest is `wall`.
+//! 7. **Checks** reported ([`SurfaceReport`]): closed, consistently
+//!    outward, 2-manifold, self-intersections, genus, volume against the
+//!    stack's voxel volume, cap planarity and area against the stack's
+//!    cross-section; failures are listed in [`SurfaceReport::defects`] (the
+//!    caller refuses to write a defective mesh unless told to).
+//!
+//! Not done: decimation to a target triangle count and handle removal (the
+//! genus is reported only).
 
+pub mod check;
+pub mod field;
 pub mod marching;
+pub mod smooth;
+
+use crate::mesh::{MeshError, TriMesh};
+use crate::slice::SliceStack;
+use crate::volume::Geometry;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// Parameters of the CFD surface (the paper has none; these are ours).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SurfaceParams {
+    /// y of the inlet plane, mm of the normalised frame (negative = in front
+    /// of AMS); snapped to the nearest slice. `None`: the stack's anterior
+    /// end moved back by `inlet_inset_mm`.
+    pub inlet_y_mm: Option<f64>,
+    /// Distance of the default inlet plane behind the stack's first slice,
+    /// normalised mm (the first slices hold the closed tip of the vestibule).
+    pub inlet_inset_mm: f64,
+    /// y of the outlet plane, normalised mm; `None`: the stack's posterior
+    /// end moved forward by `outlet_inset_mm`.
+    pub outlet_y_mm: Option<f64>,
+    /// Distance of the default outlet plane in front of the last slice, normalised mm.
+    pub outlet_inset_mm: f64,
+    /// Taubin λ (shrinking step, > 0).
+    pub taubin_lambda: f64,
+    /// Taubin μ (inflating step, < −λ).
+    pub taubin_mu: f64,
+    /// Number of λ|μ pairs.
+    pub taubin_iterations: usize,
+    /// Largest relative change of the enclosed volume smoothing may make.
+    pub max_volume_change: f64,
+    /// Components smaller than this fraction of the largest are removed.
+    pub min_component_fraction: f64,
+    /// Clamp of the signed distance field, true-size mm.
+    pub distance_clamp_mm: f64,
+}
+
+impl Default for SurfaceParams {
+    fn default() -> Self {
+        Self {
+            inlet_y_mm: None,
+            inlet_inset_mm: 2.0,
+            outlet_y_mm: None,
+            outlet_inset_mm: 1.0,
+            taubin_lambda: 0.5,
+            taubin_mu: -0.53,
+            taubin_iterations: 10,
+            max_volume_change: 0.02,
+            min_component_fraction: 0.01,
+            distance_clamp_mm: 5.0,
+        }
+    }
+}
+
+impl SurfaceParams {
+    /// Checks ranges.
+    pub fn validate(&self) -> Result<(), SurfaceError> {
+        let bad = |field: &'static str, message: String| Err(SurfaceError::Param { field, message });
+        for (f, v) in [("inlet_y_mm", self.inlet_y_mm), ("outlet_y_mm", self.outlet_y_mm)] {
+            if let Some(v) = v
+                && !v.is_finite()
+            {
+                return bad(f, format!("{v} must be finite"));
+            }
+        }
+        for (f, v) in [
+            ("inlet_inset_mm", self.inlet_inset_mm),
+            ("outlet_inset_mm", self.outlet_inset_mm),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(f, format!("{v} must be ≥ 0"));
+            }
+        }
+        if !(self.taubin_lambda.is_finite() && self.taubin_lambda > 0.0 && self.taubin_lambda < 1.0)
+        {
+            return bad("taubin_lambda", format!("{} must be in (0, 1)", self.taubin_lambda));
+        }
+        if !(self.taubin_mu.is_finite() && self.taubin_mu < -self.taubin_lambda && self.taubin_mu > -1.0)
+        {
+            return bad(
+                "taubin_mu",
+                format!("{} must be in (−1, −λ) = (−1, {})", self.taubin_mu, -self.taubin_lambda),
+            );
+        }
+        if self.taubin_iterations > 1000 {
+            return bad("taubin_iterations", format!("{} must be ≤ 1000", self.taubin_iterations));
+        }
+        if !(self.max_volume_change.is_finite() && self.max_volume_change >= 0.0) {
+            return bad("max_volume_change", format!("{} must be ≥ 0", self.max_volume_change));
+        }
+        if !(self.min_component_fraction.is_finite()
+            && (0.0..1.0).contains(&self.min_component_fraction))
+        {
+            return bad(
+                "min_component_fraction",
+                format!("{} must be in [0, 1)", self.min_component_fraction),
+            );
+        }
+        if !(self.distance_clamp_mm.is_finite() && self.distance_clamp_mm > 0.0) {
+            return bad("distance_clamp_mm", format!("{} must be > 0", self.distance_clamp_mm));
+        }
+        Ok(())
+    }
+}
+
+/// Why no surface could be made.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum SurfaceError {
+    /// A parameter is out of range.
+    #[error("`surface.{field}`: {message}")]
+    Param {
+        /// Parameter name.
+        field: &'static str,
+        /// What is wrong.
+        message: String,
+    },
+    /// The stack has no airway pixel.
+    #[error("the slice stack is empty: {slices} slices and no airway pixel")]
+    EmptyStack {
+        /// Number of slices.
+        slices: usize,
+    },
+    /// A cut plane lies outside the stack.
+    #[error(
+        "the {which} plane at y = {y_mm:.2} mm (normalised) is outside the stack, which spans \
+         y = {first_mm:.2} … {last_mm:.2} mm"
+    )]
+    CutOutside {
+        /// `inlet` or `outlet`.
+        which: &'static str,
+        /// Requested y.
+        y_mm: f64,
+        /// First slice's y.
+        first_mm: f64,
+        /// Last slice's y.
+        last_mm: f64,
+    },
+    /// The cut planes leave too little between them.
+    #[error(
+        "the inlet plane (slice {inlet}, y = {inlet_mm:.2} mm) must be at least 2 slices in \
+         front of the outlet plane (slice {outlet}, y = {outlet_mm:.2} mm)"
+    )]
+    CutOrder {
+        /// Inlet slice.
+        inlet: usize,
+        /// Inlet y, normalised mm.
+        inlet_mm: f64,
+        /// Outlet slice.
+        outlet: usize,
+        /// Outlet y, normalised mm.
+        outlet_mm: f64,
+    },
+    /// A cut plane cuts no airway (or not a side that must be there).
+    #[error("the {which} plane at y = {y_mm:.2} mm (normalised, slice {slice}) cuts {what}")]
+    CutMisses {
+        /// `inlet` or `outlet`.
+        which: &'static str,
+        /// y of the plane.
+        y_mm: f64,
+        /// Slice index.
+        slice: usize,
+        /// What is missing, e.g. `no airway` or `no right passage`.
+        what: String,
+    },
+    /// More than one large component.
+    #[error(
+        "the surface is in {} disconnected pieces of {} mm³ (each ≥ {fraction} of the largest): \
+         the stack's airway is not one connected region",
+        volumes_mm3.len(),
+        volumes_mm3.iter().map(|v| format!("{v:.1}")).collect::<Vec<_>>().join(", ")
+    )]
+    Disconnected {
+        /// Volumes of the kept components, mm³.
+        volumes_mm3: Vec<f64>,
+        /// The size threshold.
+        fraction: f64,
+    },
+    /// The mesh could not be built.
+    #[error("mesh: {0}")]
+    Mesh(#[from] MeshError),
+}
+
+/// A named part of the surface's boundary.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Patch {
+    /// Everything but the caps.
+    Wall,
+    /// The right nostril's planar cap.
+    InletRight,
+    /// The left nostril's planar cap.
+    InletLeft,
+    /// The planar cap at the nasopharynx end.
+    Outlet,
+}
+
+impl Patch {
+    /// All patches in file order.
+    pub const ALL: [Patch; 4] = [Patch::Wall, Patch::InletRight, Patch::InletLeft, Patch::Outlet];
+    /// The patch's name in every file (`wall`, `inlet_right`, …).
+    pub fn name(self) -> &'static str {
+        match self {
+            Patch::Wall => "wall",
+            Patch::InletRight => "inlet_right",
+            Patch::InletLeft => "inlet_left",
+            Patch::Outlet => "outlet",
+        }
+    }
+}
+
+/// One planar cap, measured.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CapReport {
+    /// The patch.
+    pub patch: Patch,
+    /// Slice index of the plane in the stack.
+    pub slice: usize,
+    /// y of the plane, normalised mm.
+    pub y_normalised_mm: f64,
+    /// y of the plane, true-size mm.
+    pub y_mm: f64,
+    /// Triangles of the cap.
+    pub triangles: usize,
+    /// Area of the cap's triangles, true-size mm².
+    pub area_mm2: f64,
+    /// Airway pixel area of the stack's cross-section on this side, true-size mm².
+    pub stack_area_mm2: f64,
+    /// Largest distance of a cap vertex from the cap's best-fit plane, mm.
+    pub planarity_mm: f64,
+}
+
+/// What was made and measured.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SurfaceReport {
+    /// True-size mm per normalised mm (AMS–choana / 60).
+    pub scale: f64,
+    /// AMS–choana distance the stack is shown at, mm.
+    pub ams_choana_mm: f64,
+    /// Vertices of the final mesh.
+    pub vertices: usize,
+    /// Triangles of the final mesh.
+    pub triangles: usize,
+    /// Triangles per patch (file order of [`Patch::ALL`]).
+    pub patch_triangles: Vec<(Patch, usize)>,
+    /// Volumes of the components removed, mm³.
+    pub removed_components_mm3: Vec<f64>,
+    /// Enclosed volume of the unsmoothed iso-surface, mm³.
+    pub volume_unsmoothed_mm3: f64,
+    /// Enclosed volume of the final surface, mm³.
+    pub volume_mm3: f64,
+    /// Relative volume change by smoothing.
+    pub volume_change: f64,
+    /// Voxel volume of the stack between the cut planes (trapezoid rule
+    /// over the slices, half weight on the two cut slices), mm³.
+    pub stack_volume_mm3: f64,
+    /// λ|μ pairs applied.
+    pub taubin_iterations: usize,
+    /// Vertices returned to their unsmoothed position to undo self-intersections.
+    pub reverted_vertices: usize,
+    /// Triangle pairs found intersecting in the final mesh (faces involved).
+    pub self_intersecting_faces: usize,
+    /// Edge structure of the final mesh.
+    pub topology: crate::mesh::Topology,
+    /// Connected components of the final mesh.
+    pub components: usize,
+    /// Genus (handles) of the final mesh.
+    pub genus: Option<u64>,
+    /// The caps.
+    pub caps: Vec<CapReport>,
+    /// A point deep inside the airway (the deepest pixel of the signed
+    /// distance between the cut planes), true-size mm (OpenFOAM's `locationInMesh`).
+    pub inside_point_mm: [f64; 3],
+    /// Its distance to the stack's airway boundary, mm.
+    pub inside_point_depth_mm: f64,
+    /// What a CFD mesher would reject (empty = none).
+    pub defects: Vec<String>,
+    /// Things worth knowing that do not stop the export.
+    pub warnings: Vec<String>,
+}
+
+/// The surface: mesh (true-size aligned mm), per-face patch, report.
+#[derive(Debug, Clone)]
+pub struct CfdSurface {
+    /// The closed surface.
+    pub mesh: TriMesh,
+    /// Patch of every triangle of `mesh`.
+    pub patches: Vec<Patch>,
+    /// Measurements.
+    pub report: SurfaceReport,
+}
+
+impl CfdSurface {
+    /// The triangles of one patch.
+    pub fn patch_faces(&self, patch: Patch) -> Vec<[u32; 3]> {
+        self.mesh
+            .faces()
+            .iter()
+            .zip(&self.patches)
+            .filter(|(_, p)| **p == patch)
+            .map(|(f, _)| *f)
+            .collect()
+    }
+}
+
+/// The cut slices (inlet, outlet) the parameters select.
+pub fn cut_slices(stack: &SliceStack, params: &SurfaceParams) -> Result<(usize, usize), SurfaceError> {
+    let n = stack.len();
+    let first = stack.y_mm(0);
+    let last = stack.y_mm(n.saturating_sub(1));
+    let at = |which: &'static str, y: f64| -> Result<usize, SurfaceError> {
+        let i = ((y - first) / stack.spacing_mm).round();
+        if !(0.0..=(n as f64 - 1.0)).contains(&i) {
+            return Err(SurfaceError::CutOutside {
+                which,
+                y_mm: y,
+                first_mm: first,
+                last_mm: last,
+            });
+        }
+        Ok(i as usize)
+    };
+    let inlet = at(
+        "inlet",
+        params.inlet_y_mm.unwrap_or(first + params.inlet_inset_mm),
+    )?;
+    let outlet = at(
+        "outlet",
+        params.outlet_y_mm.unwrap_or(last - params.outlet_inset_mm),
+    )?;
+    if outlet < inlet + 2 {
+        return Err(SurfaceError::CutOrder {
+            inlet,
+            inlet_mm: stack.y_mm(inlet),
+            outlet,
+            outlet_mm: stack.y_mm(outlet),
+        });
+    }
+    Ok((inlet, outlet))
+}
+
+/// 8-connected airway components of slice `iy`: component per pixel
+/// (`usize::MAX` outside) and the side of each component (`true` = right).
+fn pixel_sides(stack: &SliceStack, iy: usize) -> (ndarray::Array2<usize>, Vec<bool>) {
+    let sl = stack.slice(iy);
+    let (nx, nz) = sl.dim();
+    let mut comp = ndarray::Array2::from_elem((nx, nz), usize::MAX);
+    let mut sides = Vec::new();
+    for start in sl.indexed_iter().filter(|(_, c)| **c != 0).map(|(i, _)| i) {
+        if comp[start] != usize::MAX {
+            continue;
+        }
+        let id = sides.len();
+        let (mut right, mut left, mut sx, mut count) = (0usize, 0usize, 0.0, 0usize);
+        let mut todo = vec![start];
+        comp[start] = id;
+        while let Some((x, z)) = todo.pop() {
+            match sl[[x, z]] {
+                1 => right += 1,
+                2 => left += 1,
+                _ => {}
+            }
+            sx += stack.origin_mm[0] + x as f64 * stack.pixel_mm;
+            count += 1;
+            for dx in -1i64..=1 {
+                for dz in -1i64..=1 {
+                    let (a, b) = (x as i64 + dx, z as i64 + dz);
+                    if a < 0 || b < 0 || a >= nx as i64 || b >= nz as i64 {
+                        continue;
+                    }
+                    let q = (a as usize, b as usize);
+                    if sl[q] != 0 && comp[q] == usize::MAX {
+                        comp[q] = id;
+                        todo.push(q);
+                    }
+                }
+            }
+        }
+        sides.push(if right != left {
+            right > left
+        } else {
+            sx / count as f64 <= 0.0
+        });
+    }
+    (comp, sides)
+}
+
+/// Largest distance of `points` from their least-squares plane.
+pub fn planarity(points: &[[f64; 3]]) -> f64 {
+    if points.len() < 3 {
+        return 0.0;
+    }
+    let n = points.len() as f64;
+    let c = points
+        .iter()
+        .fold([0.0; 3], |a, p| [a[0] + p[0], a[1] + p[1], a[2] + p[2]])
+        .map(|s| s / n);
+    let mut m = nalgebra::Matrix3::<f64>::zeros();
+    for p in points {
+        let d = nalgebra::Vector3::new(p[0] - c[0], p[1] - c[1], p[2] - c[2]);
+        m += d * d.transpose();
+    }
+    let e = m.symmetric_eigen();
+    let k = e.eigenvalues.imin();
+    let normal = e.eigenvectors.column(k).into_owned();
+    points
+        .iter()
+        .map(|p| (normal.dot(&nalgebra::Vector3::new(p[0] - c[0], p[1] - c[1], p[2] - c[2]))).abs())
+        .fold(0.0, f64::max)
+}
+
+fn tri_area(v: &[[f64; 3]], t: [u32; 3]) -> f64 {
+    let [a, b, c] = t.map(|i| nalgebra::Vector3::from(v[i as usize]));
+    0.5 * (b - a).cross(&(c - a)).norm()
+}
+
+/// The CFD surface of `stack` (normalised frame) shown at true size
+/// `ams_choana_mm` (see the module docs for the steps).
+pub fn surface_from_stack(
+    stack: &SliceStack,
+    ams_choana_mm: f64,
+    params: &SurfaceParams,
+) -> Result<CfdSurface, SurfaceError> {
+    params.validate()?;
+    if !(ams_choana_mm.is_finite() && ams_choana_mm > 0.0) {
+        return Err(SurfaceError::Param {
+            field: "ams_choana_mm",
+            message: format!("{ams_choana_mm} must be a positive length"),
+        });
+    }
+    if stack.is_empty() || stack.classes.iter().all(|&c| c == 0) {
+        return Err(SurfaceError::EmptyStack { slices: stack.len() });
+    }
+    let k = ams_choana_mm / crate::align::transform::NORMALISED_AMS_CHOANA_MM;
+    let (i_in, i_out) = cut_slices(stack, params)?;
+    let (in_comp, in_sides) = pixel_sides(stack, i_in);
+    let (_, out_sides) = pixel_sides(stack, i_out);
+    let misses = |which, slice, what: &str| SurfaceError::CutMisses {
+        which,
+        y_mm: stack.y_mm(slice),
+        slice,
+        what: what.to_string(),
+    };
+    if in_sides.is_empty() {
+        return Err(misses("inlet", i_in, "no airway"));
+    }
+    if !in_sides.iter().any(|&r| r) {
+        return Err(misses("inlet", i_in, "no right passage"));
+    }
+    if !in_sides.iter().any(|&r| !r) {
+        return Err(misses("inlet", i_in, "no left passage"));
+    }
+    if out_sides.is_empty() {
+        return Err(misses("outlet", i_out, "no airway"));
+    }
+
+    // Field and iso-surface on the slab between the cut planes, true size.
+    let values = field::signed_distance(stack, i_in, i_out, k, params.distance_clamp_mm);
+    let p = stack.pixel_mm * k;
+    let s = stack.spacing_mm * k;
+    let origin = [
+        stack.origin_mm[0] * k,
+        stack.y_mm(i_in) * k,
+        stack.origin_mm[2] * k,
+    ];
+    let g = Geometry::from_spacing([p, s, p], origin).map_err(|e| SurfaceError::Param {
+        field: "stack",
+        message: e.to_string(),
+    })?;
+    let raw = marching::iso_surface_padded(&values, &g, 0.0, [0.5, 0.0, 0.5])?;
+    let y_in = origin[1];
+    let y_out = g.index_to_world(nalgebra::Vector3::new(0.0, (i_out - i_in) as f64, 0.0)).mm.y;
+
+    // Components: keep the large ones, refuse several.
+    let (comp, ncomp) = check::components(raw.vertices().len(), raw.faces());
+    // Signed volume per component about one reference point (exact for
+    // closed components whatever the point).
+    let (lo, hi) = raw.bbox();
+    let c0 = [0, 1, 2].map(|a| 0.5 * (lo[a] + hi[a]));
+    let mut vols = vec![0.0; ncomp];
+    for (t, &c) in raw.faces().iter().zip(&comp) {
+        let [a, b, d] = t.map(|i| {
+            let v = raw.vertices()[i as usize];
+            nalgebra::Vector3::new(v[0] - c0[0], v[1] - c0[1], v[2] - c0[2])
+        });
+        vols[c] += a.dot(&b.cross(&d)) / 6.0;
+    }
+    let largest = vols.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let keep: Vec<bool> = vols
+        .iter()
+        .map(|v| v.abs() >= params.min_component_fraction * largest)
+        .collect();
+    let kept: Vec<f64> = vols.iter().zip(&keep).filter(|(_, k)| **k).map(|(v, _)| *v).collect();
+    if kept.len() > 1 {
+        return Err(SurfaceError::Disconnected {
+            volumes_mm3: kept.iter().map(|v| v.abs()).collect(),
+            fraction: params.min_component_fraction,
+        });
+    }
+    let removed: Vec<f64> = vols.iter().zip(&keep).filter(|(_, k)| !**k).map(|(v, _)| v.abs()).collect();
+    let faces: Vec<[u32; 3]> = raw
+        .faces()
+        .iter()
+        .zip(&comp)
+        .filter(|(_, c)| keep[**c])
+        .map(|(f, _)| *f)
+        .collect();
+    let unsmoothed = TriMesh::new(raw.vertices().to_vec(), faces)?;
+
+    // Smoothing with the caps held to their planes.
+    let tol = 1e-9 * (y_out.abs() + y_in.abs() + 1.0);
+    let plane_of: Vec<Option<usize>> = unsmoothed
+        .vertices()
+        .iter()
+        .map(|v| {
+            if (v[1] - y_in).abs() <= tol {
+                Some(0)
+            } else if (v[1] - y_out).abs() <= tol {
+                Some(1)
+            } else {
+                None
+            }
+        })
+        .collect();
+    let planes = [y_in, y_out];
+    let mut verts: Vec<[f64; 3]> = unsmoothed.vertices().to_vec();
+    for (v, pl) in verts.iter_mut().zip(&plane_of) {
+        if let Some(k) = pl {
+            v[1] = planes[*k];
+        }
+    }
+    let faces = unsmoothed.faces().to_vec();
+    let sm = smooth::taubin(
+        &mut verts,
+        &faces,
+        &plane_of,
+        &planes,
+        params.taubin_lambda,
+        params.taubin_mu,
+        params.taubin_iterations,
+        params.max_volume_change,
+    );
+    // Undo smoothing where it made triangles intersect.
+    let nb = smooth::neighbours(verts.len(), &faces);
+    let mut reverted = vec![false; verts.len()];
+    let mut hits = check::self_intersecting_faces(&verts, &faces);
+    for _ in 0..8 {
+        if hits.is_empty() {
+            break;
+        }
+        for &f in &hits {
+            for &v in &faces[f] {
+                for &w in nb[v as usize].iter().chain(std::iter::once(&v)) {
+                    verts[w as usize] = unsmoothed.vertices()[w as usize];
+                    if let Some(k) = plane_of[w as usize] {
+                        verts[w as usize][1] = planes[k];
+                    }
+                    reverted[w as usize] = true;
+                }
+            }
+        }
+        hits = check::self_intersecting_faces(&verts, &faces);
+    }
+    let mesh = TriMesh::new(verts, faces)?;
+    // TriMesh::new keeps the order of used, distinct vertices: smoothing
+    // cannot make two vertices coincide exactly in practice; check it.
+    let same_count = mesh.vertices().len() == unsmoothed.vertices().len();
+    let plane_of: Vec<Option<usize>> = if same_count {
+        plane_of
+    } else {
+        mesh.vertices()
+            .iter()
+            .map(|v| {
+                if v[1] == y_in {
+                    Some(0)
+                } else if v[1] == y_out {
+                    Some(1)
+                } else {
+                    None
+                }
+            })
+            .collect()
+    };
+
+    // Patches.
+    let on = |t: &[u32; 3], k: usize| t.iter().all(|&i| plane_of[i as usize] == Some(k));
+    let mut patches: Vec<Patch> = mesh
+        .faces()
+        .iter()
+        .map(|t| if on(t, 1) { Patch::Outlet } else { Patch::Wall })
+        .collect();
+    let inlet_faces: Vec<usize> = (0..mesh.faces().len()).filter(|&f| on(&mesh.faces()[f], 0)).collect();
+    {
+        let sub: Vec<[u32; 3]> = inlet_faces.iter().map(|&f| mesh.faces()[f]).collect();
+        let (cc, ncc) = check::components(mesh.vertices().len(), &sub);
+        // Vote of the pixel component sides under each cap component's triangles.
+        let mut votes = vec![(0usize, 0usize, 0.0f64); ncc];
+        for (j, &f) in inlet_faces.iter().enumerate() {
+            let t = mesh.faces()[f];
+            let c = t
+                .map(|i| mesh.vertices()[i as usize])
+                .iter()
+                .fold([0.0; 3], |a, v| [a[0] + v[0] / 3.0, a[1] + v[1] / 3.0, a[2] + v[2] / 3.0]);
+            let ix = ((c[0] / k - stack.origin_mm[0]) / stack.pixel_mm).round();
+            let iz = ((c[2] / k - stack.origin_mm[2]) / stack.pixel_mm).round();
+            let e = &mut votes[cc[j]];
+            e.2 += c[0];
+            if ix >= 0.0 && iz >= 0.0 {
+                if let Some(&pc) = in_comp.get([ix as usize, iz as usize]) {
+                    if pc != usize::MAX {
+                        if in_sides[pc] {
+                            e.0 += 1;
+                        } else {
+                            e.1 += 1;
+                        }
+                    }
+                }
+            }
+        }
+        for (j, &f) in inlet_faces.iter().enumerate() {
+            let (r, l, sx) = votes[cc[j]];
+            let right = if r != l { r > l } else { sx <= 0.0 };
+            patches[f] = if right { Patch::InletRight } else { Patch::InletLeft };
+        }
+    }
+
+    // Cap reports.
+    let px_area = p * p;
+    let side_area = |right: bool| -> f64 {
+        in_comp
+            .iter()
+            .filter(|&&c| c != usize::MAX && in_sides[c] == right)
+            .count() as f64
+            * px_area
+    };
+    let mut caps = Vec::new();
+    for (patch, slice, stack_area) in [
+        (Patch::InletRight, i_in, side_area(true)),
+        (Patch::InletLeft, i_in, side_area(false)),
+        (Patch::Outlet, i_out, stack.area_mm2(i_out) * k * k),
+    ] {
+        let fs: Vec<[u32; 3]> = mesh
+            .faces()
+            .iter()
+            .zip(&patches)
+            .filter(|(_, p)| **p == patch)
+            .map(|(f, _)| *f)
+            .collect();
+        let mut pts: Vec<[f64; 3]> = fs.iter().flatten().map(|&i| mesh.vertices()[i as usize]).collect();
+        pts.sort_by(|a, b| a.partial_cmp(b).unwrap_or(std::cmp::Ordering::Equal));
+        pts.dedup();
+        caps.push(CapReport {
+            patch,
+            slice,
+            y_normalised_mm: stack.y_mm(slice),
+            y_mm: if slice == i_in { y_in } else { y_out },
+            triangles: fs.len(),
+            area_mm2: fs.iter().map(|&t| tri_area(mesh.vertices(), t)).sum(),
+            stack_area_mm2: stack_area,
+            planarity_mm: planarity(&pts),
+        });
+    }
+
+    // Stack volume between the planes (trapezoid rule).
+    let stack_volume_mm3: f64 = (i_in..=i_out)
+        .map(|i| {
+            let w = if i == i_in || i == i_out { 0.5 } else { 1.0 };
+            w * stack.area_mm2(i) * k * k * s
+        })
+        .sum();
+    // Deepest point between the planes.
+    let mut best = (f64::NEG_INFINITY, [0usize; 3]);
+    for ((ix, iy, iz), &v) in values.indexed_iter() {
+        if iy > 0 && iy + i_in < i_out && v > best.0 {
+            best = (v, [ix, iy, iz]);
+        }
+    }
+    let inside = g
+        .index_to_world(nalgebra::Vector3::new(
+            best.1[0] as f64,
+            best.1[1] as f64,
+            best.1[2] as f64,
+        ))
+        .mm;
+
+    let topology = mesh.topology();
+    let (_, components) = check::components(mesh.vertices().len(), mesh.faces());
+    let volume = mesh.signed_volume().0;
+    let v_unsmoothed = unsmoothed.signed_volume().0;
+    let mut defects = Vec::new();
+    if !topology.closed {
+        defects.push(format!(
+            "not closed: {} boundary and {} non-manifold edges",
+            topology.boundary_edges, topology.non_manifold_edges
+        ));
+    }
+    if !topology.consistently_oriented {
+        defects.push(format!("{} inconsistently oriented edges", topology.inconsistent_edges));
+    }
+    if volume <= 0.0 {
+        defects.push(format!("normals point inwards (signed volume {volume:.1} mm³)"));
+    }
+    if components != 1 {
+        defects.push(format!("{components} connected components"));
+    }
+    if !hits.is_empty() {
+        defects.push(format!("{} self-intersecting triangles", hits.len()));
+    }
+    let mut warnings = Vec::new();
+    let dv = volume / stack_volume_mm3 - 1.0;
+    if dv.abs() > 0.03 {
+        warnings.push(format!(
+            "the enclosed volume {volume:.0} mm³ differs from the stack's voxel volume \
+             {stack_volume_mm3:.0} mm³ by {:.1} %",
+            100.0 * dv
+        ));
+    }
+    for c in &caps {
+        let d = c.area_mm2 / c.stack_area_mm2 - 1.0;
+        if !(d.abs() <= 0.05) {
+            warnings.push(format!(
+                "{} cap area {:.2} mm² differs from the stack's cross-section {:.2} mm² by {:.1} %",
+                c.patch.name(),
+                c.area_mm2,
+                c.stack_area_mm2,
+                100.0 * d
+            ));
+        }
+    }
+    let patch_triangles = Patch::ALL
+        .iter()
+        .map(|&pa| (pa, patches.iter().filter(|&&q| q == pa).count()))
+        .collect();
+    let report = SurfaceReport {
+        scale: k,
+        ams_choana_mm,
+        vertices: mesh.vertices().len(),
+        triangles: mesh.faces().len(),
+        patch_triangles,
+        removed_components_mm3: removed,
+        volume_unsmoothed_mm3: v_unsmoothed,
+        volume_mm3: volume,
+        volume_change: volume / v_unsmoothed - 1.0,
+        stack_volume_mm3,
+        taubin_iterations: sm.iterations,
+        reverted_vertices: reverted.iter().filter(|&&r| r).count(),
+        self_intersecting_faces: hits.len(),
+        topology,
+        components,
+        genus: if components == 1 && topology.closed {
+            check::genus(mesh.faces())
+        } else {
+            None
+        },
+        caps,
+        inside_point_mm: [inside.x, inside.y, inside.z],
+        inside_point_depth_mm: best.0,
+        defects,
+        warnings,
+    };
+    Ok(CfdSurface {
+        mesh,
+        patches,
+        report,
+    })
+}

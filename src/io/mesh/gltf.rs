@@ -412,3 +412,227 @@ pub fn encode(
     out.extend_from_slice(&bin);
     (out, Vec::new())
 }
+
+/// One named part of a multi-part glTF (a CFD patch): its triangles index
+/// the shared vertex list given to [`encode_parts`].
+#[derive(Debug, Clone)]
+pub struct GltfPart<'a> {
+    /// Name of the part's node and mesh.
+    pub name: &'a str,
+    /// Triangles (indices into the shared vertices), wound outward.
+    pub faces: &'a [[u32; 3]],
+    /// The node's `extras` (application data).
+    pub extras: serde_json::Value,
+}
+
+/// The glTF position (metres, glTF axes) of an aligned-frame point in mm:
+/// `(X, Y, Z) = (x, z, −y) / 1000` (+X patient left, +Y superior,
+/// +Z anterior; a proper rotation, so windings are kept).
+pub fn to_gltf_axes(v: [f64; 3]) -> [f64; 3] {
+    [v[0] / 1000.0, v[2] / 1000.0, -v[1] / 1000.0]
+}
+
+/// Encodes named parts as glTF 2.0 with the `gltf-json` types: one mesh and
+/// one node per part (named), each with its own POSITION (metres, glTF axes,
+/// with min/max), NORMAL (unit, area-weighted vertex normals of the part's
+/// own triangles) and u32 indices; vertices on the border between two parts
+/// appear in both with identical positions. `asset_extras` goes to
+/// `asset.extras`, each part's `extras` to its node. `glb = true` gives a
+/// GLB, otherwise `.gltf` JSON with the buffer as a base64 data URI.
+pub fn encode_parts(
+    vertices: &[[f64; 3]],
+    parts: &[GltfPart<'_>],
+    asset_extras: serde_json::Value,
+    glb: bool,
+) -> Result<Vec<u8>, String> {
+    use gltf::json::{self, validation::Checked::Valid, validation::USize64};
+    let mut root = json::Root {
+        asset: json::Asset {
+            generator: Some(format!("rhinomorph {}", env!("CARGO_PKG_VERSION"))),
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let mut bin: Vec<u8> = Vec::new();
+    let view = |bin: &mut Vec<u8>, bytes: &[u8], target: json::buffer::Target| {
+        let offset = bin.len();
+        bin.extend_from_slice(bytes);
+        while bin.len() % 4 != 0 {
+            bin.push(0);
+        }
+        json::buffer::View {
+            buffer: json::Index::new(0),
+            byte_length: USize64::from(bytes.len()),
+            byte_offset: Some(USize64::from(offset)),
+            byte_stride: None,
+            name: None,
+            target: Some(Valid(target)),
+            extensions: None,
+            extras: Default::default(),
+        }
+    };
+    let accessor = |view: json::Index<json::buffer::View>,
+                    count: usize,
+                    component: json::accessor::ComponentType,
+                    type_: json::accessor::Type,
+                    min: Option<serde_json::Value>,
+                    max: Option<serde_json::Value>| json::Accessor {
+        buffer_view: Some(view),
+        byte_offset: Some(USize64(0)),
+        count: USize64::from(count),
+        component_type: Valid(json::accessor::GenericComponentType(component)),
+        extensions: None,
+        extras: Default::default(),
+        type_: Valid(type_),
+        min,
+        max,
+        name: None,
+        normalized: false,
+        sparse: None,
+    };
+    let mut node_ids = Vec::new();
+    for part in parts {
+        if part.faces.is_empty() {
+            return Err(format!("part `{}` has no triangle", part.name));
+        }
+        // Compact vertex list of the part.
+        let mut local = std::collections::HashMap::new();
+        let mut used: Vec<u32> = Vec::new();
+        let tris: Vec<[u32; 3]> = part
+            .faces
+            .iter()
+            .map(|t| {
+                t.map(|i| {
+                    *local.entry(i).or_insert_with(|| {
+                        used.push(i);
+                        (used.len() - 1) as u32
+                    })
+                })
+            })
+            .collect();
+        let pos: Vec<[f32; 3]> = used
+            .iter()
+            .map(|&i| to_gltf_axes(vertices[i as usize]).map(|c| c as f32))
+            .collect();
+        let mut nrm = vec![[0.0f64; 3]; used.len()];
+        for t in &tris {
+            let [a, b, c] = t.map(|i| {
+                let p = pos[i as usize];
+                nalgebra::Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]))
+            });
+            let n = (b - a).cross(&(c - a));
+            for &i in t {
+                for k in 0..3 {
+                    nrm[i as usize][k] += n[k];
+                }
+            }
+        }
+        let nrm: Vec<[f32; 3]> = nrm
+            .iter()
+            .map(|n| {
+                let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+                if l > 0.0 && l.is_finite() {
+                    let u = n.map(|c| (c / l) as f32);
+                    // Renormalise in f32.
+                    let l32 = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
+                    u.map(|c| c / l32)
+                } else {
+                    [0.0, 1.0, 0.0]
+                }
+            })
+            .collect();
+        let mut lo = [f32::INFINITY; 3];
+        let mut hi = [f32::NEG_INFINITY; 3];
+        for p in &pos {
+            for a in 0..3 {
+                lo[a] = lo[a].min(p[a]);
+                hi[a] = hi[a].max(p[a]);
+            }
+        }
+        let bytes = |v: &[[f32; 3]]| -> Vec<u8> {
+            v.iter().flatten().flat_map(|c| c.to_le_bytes()).collect()
+        };
+        let idx: Vec<u8> = tris.iter().flatten().flat_map(|i| i.to_le_bytes()).collect();
+        let vp = root.push(view(&mut bin, &bytes(&pos), json::buffer::Target::ArrayBuffer));
+        let vn = root.push(view(&mut bin, &bytes(&nrm), json::buffer::Target::ArrayBuffer));
+        let vi = root.push(view(&mut bin, &idx, json::buffer::Target::ElementArrayBuffer));
+        use json::accessor::{ComponentType as C, Type as T};
+        let ap = root.push(accessor(
+            vp,
+            pos.len(),
+            C::F32,
+            T::Vec3,
+            Some(serde_json::json!(lo)),
+            Some(serde_json::json!(hi)),
+        ));
+        let an = root.push(accessor(vn, nrm.len(), C::F32, T::Vec3, None, None));
+        let ai = root.push(accessor(vi, tris.len() * 3, C::U32, T::Scalar, None, None));
+        let mut attributes = std::collections::BTreeMap::new();
+        attributes.insert(Valid(json::mesh::Semantic::Positions), ap);
+        attributes.insert(Valid(json::mesh::Semantic::Normals), an);
+        let mesh = root.push(json::Mesh {
+            extensions: None,
+            extras: Default::default(),
+            name: Some(part.name.to_string()),
+            primitives: vec![json::mesh::Primitive {
+                attributes,
+                extensions: None,
+                extras: Default::default(),
+                indices: Some(ai),
+                material: None,
+                mode: Valid(json::mesh::Mode::Triangles),
+                targets: None,
+            }],
+            weights: None,
+        });
+        node_ids.push(root.push(json::Node {
+            mesh: Some(mesh),
+            name: Some(part.name.to_string()),
+            ..Default::default()
+        }));
+    }
+    root.push(json::Buffer {
+        byte_length: USize64::from(bin.len()),
+        name: None,
+        uri: (!glb).then(|| {
+            format!(
+                "data:application/octet-stream;base64,{}",
+                base64::engine::general_purpose::STANDARD.encode(&bin)
+            )
+        }),
+        extensions: None,
+        extras: Default::default(),
+    });
+    let scene = root.push(json::Scene {
+        extensions: None,
+        extras: Default::default(),
+        name: Some("airway".to_string()),
+        nodes: node_ids,
+    });
+    root.scene = Some(scene);
+    // `extras` (the crate's "extras" feature is off): added to the JSON value.
+    let mut value = serde_json::to_value(&root).map_err(|e| e.to_string())?;
+    value["asset"]["extras"] = asset_extras;
+    for (k, part) in parts.iter().enumerate() {
+        value["nodes"][k]["extras"] = part.extras.clone();
+    }
+    let mut j = serde_json::to_vec(&value).map_err(|e| e.to_string())?;
+    if !glb {
+        return Ok(j);
+    }
+    while j.len() % 4 != 0 {
+        j.push(b' ');
+    }
+    let total = 12 + 8 + j.len() + 8 + bin.len();
+    let mut out = Vec::with_capacity(total);
+    out.extend_from_slice(b"glTF");
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&(total as u32).to_le_bytes());
+    out.extend_from_slice(&(j.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&j);
+    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"BIN\0");
+    out.extend_from_slice(&bin);
+    Ok(out)
+}

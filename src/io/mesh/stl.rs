@@ -186,3 +186,14 @@ fn unit_normal(p: [[f64; 3]; 3]) -> [f64; 3] {
         [0.0; 3]
     }
 }
+
+/// Encodes named parts as one multi-solid ASCII STL (`solid NAME …
+/// endsolid NAME` per part, in order), coordinates multiplied by `scale`
+/// (1 for mm, 0.001 for metres).
+pub fn encode_multisolid(vertices: &[[f64; 3]], parts: &[(&str, Vec<[u32; 3]>)], scale: f64) -> String {
+    let v: Vec<[f64; 3]> = vertices.iter().map(|p| p.map(|c| c * scale)).collect();
+    parts
+        .iter()
+        .map(|(name, faces)| encode_ascii(name, &v, faces))
+        .collect()
+}

@@ -1,0 +1,43 @@
+#!/usr/bin/env bash
+# Issue 9: the CFD surface checked with real tools — pymeshlab (topology,
+# self-intersections, volume, Hausdorff to the unsmoothed marching cubes of
+# the stack, caps), the Khronos glTF validator (npm gltf-validator) and
+# OpenFOAM from Debian (blockMesh, snappyHexMesh, checkMesh) — on the demo
+# average (target/ci-demo, written by the demo step) and two real NasalSeg
+# subjects exported here. Prints the time of each part.
+set -euo pipefail
+t0=$(date +%s)
+lap() { echo "--- $1: $(( $(date +%s) - t0 )) s"; }
+bin=target/release/rhinomorph
+work=target/ci-surface
+venv=target/ci-venv
+[ -x "$venv/bin/python" ] || python3 -m venv "$venv"
+"$venv/bin/pip" install -q pymeshlab pynrrd "scikit-image==0.26.*"
+lap "pip (pymeshlab, pynrrd, scikit-image)"
+npm install --silent --no-audit --no-fund --prefix target/ci-npm gltf-validator@2 >/dev/null
+lap "npm (gltf-validator)"
+if ! command -v snappyHexMesh >/dev/null; then
+  SUDO=""; [ "$(id -u)" = 0 ] || SUDO=sudo
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq openfoam >/dev/null
+fi
+# Debian's OpenFOAM puts its commands on PATH; its environment (FOAM_*) is
+# set by /usr/share/openfoam/etc/bashrc when present.
+if [ -f /usr/share/openfoam/etc/bashrc ]; then
+  set +u; source /usr/share/openfoam/etc/bashrc || true; set -u
+fi
+lap "apt (openfoam)"
+test -s target/ci-demo/meshes/average.glb || { echo "target/ci-demo/meshes/average.glb missing (demo step)"; exit 1; }
+rm -rf "$work"
+for id in P001 P044; do
+  "$bin" -q export analyses/ci/surface_real.toml --subject "$id" --out "$work" --json > "$work.$id.json"
+done
+lap "export of 2 real subjects"
+NODE_PATH=target/ci-npm/node_modules "$venv/bin/python" analyses/ci/surface_check.py \
+  --case "demo_average:target/ci-demo/meshes/average.glb:target/ci-demo/stacks/average.nrrd" \
+  --case "P001:$work/meshes/P001.glb:$work/stacks/subjects/P001.nrrd" \
+  --case "P044:$work/meshes/P044.glb:$work/stacks/subjects/P044.nrrd" \
+  --validator "node analyses/ci/gltf_validate.js" \
+  --openfoam target/ci-demo/meshes/average_openfoam \
+  --work "$work/check" --json "$work/check.json"
+lap "checks"

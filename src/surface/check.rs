@@ -1,0 +1,295 @@
+//! Mesh checks a CFD mesher needs: connected components, genus and
+//! self-intersections.
+//!
+//! * Components: faces joined through shared vertices (union–find).
+//! * Genus of a closed, connected, orientable surface from the Euler
+//!   characteristic, `g = (2 − (V − E + F)) / 2`.
+//! * Self-intersections: every pair of triangles that share no vertex and
+//!   whose bounding boxes overlap (found through a uniform grid of cell size
+//!   ~ twice the mean edge length) is tested with Möller's interval test
+//!   (T. Möller, "A fast triangle-triangle intersection test", J. Graphics
+//!   Tools 2:25, 1997); coplanar pairs are tested in 2-D (edge crossings and
+//!   containment, strictly). Pairs sharing a vertex or an edge are not
+//!   tested (pymeshlab's check in CI covers folds there). Parallel over
+//!   triangles (rayon).
+
+use rayon::prelude::*;
+use std::collections::HashMap;
+
+/// Faces grouped into vertex-connected components (component per face, count).
+pub fn components(n_vertices: usize, faces: &[[u32; 3]]) -> (Vec<usize>, usize) {
+    let mut parent: Vec<usize> = (0..n_vertices).collect();
+    fn find(p: &mut [usize], mut x: usize) -> usize {
+        while p[x] != x {
+            p[x] = p[p[x]];
+            x = p[x];
+        }
+        x
+    }
+    for t in faces {
+        let a = find(&mut parent, t[0] as usize);
+        for &o in &t[1..] {
+            let b = find(&mut parent, o as usize);
+            if a != b {
+                parent[b] = a;
+            }
+        }
+    }
+    let mut id: HashMap<usize, usize> = HashMap::new();
+    let comp = faces
+        .iter()
+        .map(|t| {
+            let r = find(&mut parent, t[0] as usize);
+            let n = id.len();
+            *id.entry(r).or_insert(n)
+        })
+        .collect();
+    (comp, id.len())
+}
+
+/// Euler characteristic V − E + F of the triangles (over used vertices).
+pub fn euler_characteristic(faces: &[[u32; 3]]) -> i64 {
+    let mut edges: Vec<(u32, u32)> = faces
+        .iter()
+        .flat_map(|t| (0..3).map(move |k| (t[k].min(t[(k + 1) % 3]), t[k].max(t[(k + 1) % 3]))))
+        .collect();
+    edges.sort_unstable();
+    edges.dedup();
+    let mut verts: Vec<u32> = faces.iter().flatten().copied().collect();
+    verts.sort_unstable();
+    verts.dedup();
+    verts.len() as i64 - edges.len() as i64 + faces.len() as i64
+}
+
+/// Genus of one closed orientable component (`None` when χ is odd or > 2).
+pub fn genus(faces: &[[u32; 3]]) -> Option<u64> {
+    let chi = euler_characteristic(faces);
+    (chi <= 2 && (2 - chi) % 2 == 0).then(|| ((2 - chi) / 2) as u64)
+}
+
+type V3 = [f64; 3];
+
+fn sub(a: V3, b: V3) -> V3 {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+fn cross(a: V3, b: V3) -> V3 {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+fn dot(a: V3, b: V3) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// Whether two triangles intersect (touching counts only beyond `eps`).
+pub fn triangles_intersect(t1: [V3; 3], t2: [V3; 3]) -> bool {
+    let scale = t1
+        .iter()
+        .chain(t2.iter())
+        .flat_map(|p| p.iter())
+        .fold(0.0f64, |m, c| m.max(c.abs()))
+        .max(1.0);
+    let eps = 1e-12 * scale;
+    let n2 = cross(sub(t2[1], t2[0]), sub(t2[2], t2[0]));
+    let d1 = t1.map(|p| dot(n2, sub(p, t2[0])));
+    let l2 = dot(n2, n2).sqrt();
+    let tol2 = eps * l2.max(1e-300);
+    if d1.iter().all(|&d| d > tol2) || d1.iter().all(|&d| d < -tol2) {
+        return false;
+    }
+    let n1 = cross(sub(t1[1], t1[0]), sub(t1[2], t1[0]));
+    let l1 = dot(n1, n1).sqrt();
+    let tol1 = eps * l1.max(1e-300);
+    let d2 = t2.map(|p| dot(n1, sub(p, t1[0])));
+    if d2.iter().all(|&d| d > tol1) || d2.iter().all(|&d| d < -tol1) {
+        return false;
+    }
+    if d1.iter().all(|d| d.abs() <= tol2) {
+        return coplanar_overlap(t1, t2, n2);
+    }
+    // Intervals of both triangles on the line of intersection of the planes.
+    let dir = cross(n1, n2);
+    let interval = |t: [V3; 3], d: [f64; 3]| -> Option<(f64, f64)> {
+        let proj = t.map(|p| dot(dir, p));
+        let mut pts = Vec::with_capacity(3);
+        for k in 0..3 {
+            let (i, j) = (k, (k + 1) % 3);
+            if d[i].abs() <= 0.0 {
+                pts.push(proj[i]);
+            }
+            if (d[i] > 0.0 && d[j] < 0.0) || (d[i] < 0.0 && d[j] > 0.0) {
+                let s = d[i] / (d[i] - d[j]);
+                pts.push(proj[i] + s * (proj[j] - proj[i]));
+            }
+        }
+        if pts.is_empty() {
+            return None;
+        }
+        let lo = pts.iter().cloned().fold(f64::INFINITY, f64::min);
+        let hi = pts.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        Some((lo, hi))
+    };
+    let snap = |d: [f64; 3], tol: f64| d.map(|x| if x.abs() <= tol { 0.0 } else { x });
+    let (Some(a), Some(b)) = (interval(t1, snap(d1, tol2)), interval(t2, snap(d2, tol1))) else {
+        return false;
+    };
+    let ld = dot(dir, dir).sqrt();
+    let tol = eps * ld * scale;
+    a.0 < b.1 - tol && b.0 < a.1 - tol
+}
+
+fn coplanar_overlap(t1: [V3; 3], t2: [V3; 3], n: V3) -> bool {
+    // Project onto the plane's dominant axes.
+    let ax = (0..3)
+        .max_by(|&a, &b| n[a].abs().total_cmp(&n[b].abs()))
+        .unwrap_or(2);
+    let (u, v) = match ax {
+        0 => (1, 2),
+        1 => (2, 0),
+        _ => (0, 1),
+    };
+    let p1 = t1.map(|p| [p[u], p[v]]);
+    let p2 = t2.map(|p| [p[u], p[v]]);
+    let orient = |a: [f64; 2], b: [f64; 2], c: [f64; 2]| {
+        (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+    };
+    // Proper edge crossings.
+    for i in 0..3 {
+        for j in 0..3 {
+            let (a, b) = (p1[i], p1[(i + 1) % 3]);
+            let (c, d) = (p2[j], p2[(j + 1) % 3]);
+            let (o1, o2) = (orient(a, b, c), orient(a, b, d));
+            let (o3, o4) = (orient(c, d, a), orient(c, d, b));
+            if o1 * o2 < 0.0 && o3 * o4 < 0.0 {
+                return true;
+            }
+        }
+    }
+    let inside = |t: [[f64; 2]; 3], p: [f64; 2]| {
+        let s = [
+            orient(t[0], t[1], p),
+            orient(t[1], t[2], p),
+            orient(t[2], t[0], p),
+        ];
+        s.iter().all(|&x| x > 0.0) || s.iter().all(|&x| x < 0.0)
+    };
+    let c1 = [0, 1].map(|a| (p1[0][a] + p1[1][a] + p1[2][a]) / 3.0);
+    let c2 = [0, 1].map(|a| (p2[0][a] + p2[1][a] + p2[2][a]) / 3.0);
+    inside(p2, c1) || inside(p1, c2)
+}
+
+/// Indices of the faces that intersect a face they share no vertex with.
+pub fn self_intersecting_faces(vertices: &[[f64; 3]], faces: &[[u32; 3]]) -> Vec<usize> {
+    if faces.is_empty() {
+        return Vec::new();
+    }
+    let mut edge_sum = 0.0;
+    for t in faces {
+        for k in 0..3 {
+            let d = sub(vertices[t[k] as usize], vertices[t[(k + 1) % 3] as usize]);
+            edge_sum += dot(d, d).sqrt();
+        }
+    }
+    let cell = (2.0 * edge_sum / (3 * faces.len()) as f64).max(1e-9);
+    let bbox = |t: &[u32; 3]| {
+        let p = t.map(|i| vertices[i as usize]);
+        let lo = [0, 1, 2].map(|a| p[0][a].min(p[1][a]).min(p[2][a]));
+        let hi = [0, 1, 2].map(|a| p[0][a].max(p[1][a]).max(p[2][a]));
+        (lo, hi)
+    };
+    let key = |c: [i64; 3]| c;
+    let mut grid: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
+    for (f, t) in faces.iter().enumerate() {
+        let (lo, hi) = bbox(t);
+        let a = lo.map(|x| (x / cell).floor() as i64);
+        let b = hi.map(|x| (x / cell).floor() as i64);
+        for i in a[0]..=b[0] {
+            for j in a[1]..=b[1] {
+                for k in a[2]..=b[2] {
+                    grid.entry(key([i, j, k])).or_default().push(f as u32);
+                }
+            }
+        }
+    }
+    let hits: Vec<usize> = (0..faces.len())
+        .into_par_iter()
+        .filter(|&f| {
+            let t = faces[f];
+            let (lo, hi) = bbox(&t);
+            let a = lo.map(|x| (x / cell).floor() as i64);
+            let b = hi.map(|x| (x / cell).floor() as i64);
+            let tri = t.map(|i| vertices[i as usize]);
+            let mut seen: Vec<u32> = Vec::new();
+            for i in a[0]..=b[0] {
+                for j in a[1]..=b[1] {
+                    for k in a[2]..=b[2] {
+                        let Some(list) = grid.get(&[i, j, k]) else {
+                            continue;
+                        };
+                        for &g in list {
+                            if g as usize == f || seen.contains(&g) {
+                                continue;
+                            }
+                            seen.push(g);
+                            let u = faces[g as usize];
+                            if u.iter().any(|x| t.contains(x)) {
+                                continue;
+                            }
+                            let (lo2, hi2) = bbox(&u);
+                            if (0..3).any(|a| lo2[a] > hi[a] || hi2[a] < lo[a]) {
+                                continue;
+                            }
+                            if triangles_intersect(tri, u.map(|i| vertices[i as usize])) {
+                                return true;
+                            }
+                        }
+                    }
+                }
+            }
+            false
+        })
+        .collect();
+    hits
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::tests::cuboid;
+
+    #[test]
+    fn intersection_test_on_known_pairs() {
+        let a = [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 2.0, 0.0]];
+        // Pierces a.
+        let b = [[0.5, 0.5, -1.0], [0.5, 0.5, 1.0], [3.0, 3.0, 0.5]];
+        assert!(triangles_intersect(a, b));
+        // Parallel, above.
+        let c = a.map(|p| [p[0], p[1], 0.1]);
+        assert!(!triangles_intersect(a, c));
+        // Crosses the plane of a outside a.
+        let d = [[5.0, 5.0, -1.0], [5.0, 5.0, 1.0], [6.0, 6.0, 0.0]];
+        assert!(!triangles_intersect(a, d));
+        // Coplanar overlapping and coplanar disjoint.
+        let e = [[0.5, 0.5, 0.0], [3.0, 0.5, 0.0], [0.5, 3.0, 0.0]];
+        assert!(triangles_intersect(a, e));
+        let f = [[5.0, 0.0, 0.0], [6.0, 0.0, 0.0], [5.0, 1.0, 0.0]];
+        assert!(!triangles_intersect(a, f));
+    }
+
+    #[test]
+    fn two_interpenetrating_boxes_self_intersect_one_box_does_not() {
+        let (v, f) = cuboid(2.0, 2.0, 2.0);
+        assert!(self_intersecting_faces(&v, &f).is_empty());
+        assert_eq!(genus(&f), Some(0));
+        let (comp, n) = components(v.len(), &f);
+        assert_eq!((n, comp.len()), (1, 12));
+        let mut v2 = v.clone();
+        v2.extend(v.iter().map(|p| [p[0] + 1.0, p[1] + 1.0, p[2] + 1.0]));
+        let mut f2 = f.clone();
+        f2.extend(f.iter().map(|t| t.map(|i| i + 8)));
+        assert!(!self_intersecting_faces(&v2, &f2).is_empty());
+        assert_eq!(components(v2.len(), &f2).1, 2);
+    }
+}

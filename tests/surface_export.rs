@@ -1,0 +1,344 @@
+//! Issue 9: the CFD surface of a slice stack — topology, caps, Taubin
+//! volume, the glTF/STL round trip, bad input.
+//!
+//! The stacks are synthetic tubes: a right (class 1) and a left (class 2)
+//! circular passage of radius 3 mm at x = ∓4 mm that open posteriorly into
+//! one elliptic nasopharynx (class 3), on the normalised grid of the real
+//! stacks (0.25 mm pixels, 1 mm slices).
+
+mod common;
+
+use ndarray::Array3;
+use rhinomorph::io::mesh::{MeshReadOptions, read_mesh};
+use rhinomorph::mesh::Units;
+use rhinomorph::pipeline::export::{ExportOptions, export};
+use rhinomorph::slice::SliceStack;
+use rhinomorph::surface::{Patch, SurfaceError, SurfaceParams, surface_from_stack};
+
+const PX: f64 = 0.25;
+const NX: usize = 81; // x −10 … 10 mm
+const NZ: usize = 61; // z −7.5 … 7.5 mm
+
+/// Tubes on slices 0..n; `join` = slices from which the nasopharynx is
+/// present (None: never, two separate tubes); `bridge` = slices with a bar
+/// joining the two tubes (a handle).
+fn tubes(n: usize, join: Option<usize>, bridge: Option<std::ops::Range<usize>>) -> SliceStack {
+    let x0 = -10.0;
+    let z0 = -7.5;
+    let classes = Array3::from_shape_fn((NX, n, NZ), |(ix, iy, iz)| {
+        let x = x0 + ix as f64 * PX;
+        let z = z0 + iz as f64 * PX;
+        if let Some(j) = join
+            && iy >= j
+            && (x / 7.0).powi(2) + (z / 4.5).powi(2) <= 1.0
+        {
+            return 3;
+        }
+        if join.is_none_or(|j| iy < j + 4) {
+            if (x + 4.0).powi(2) + z * z <= 9.0 {
+                return 1;
+            }
+            if (x - 4.0).powi(2) + z * z <= 9.0 {
+                return 2;
+            }
+        }
+        if let Some(b) = &bridge
+            && b.contains(&iy)
+            && x.abs() <= 4.0
+            && z.abs() <= 1.0
+        {
+            return 4;
+        }
+        0
+    });
+    SliceStack {
+        classes,
+        origin_mm: [x0, -5.0, z0],
+        pixel_mm: PX,
+        spacing_mm: 1.0,
+        clipped_voxels: 0,
+    }
+}
+
+#[test]
+fn tubes_give_one_closed_outward_genus_0_surface_with_planar_caps() {
+    let st = tubes(40, Some(25), None);
+    // Shown at AMS–choana 48 mm: true size = 0.8 × normalised.
+    let s = surface_from_stack(&st, 48.0, &SurfaceParams::default()).unwrap();
+    let r = &s.report;
+    assert!(r.defects.is_empty(), "{:?}", r.defects);
+    assert!(r.topology.closed && r.topology.consistently_oriented, "{:?}", r.topology);
+    assert_eq!(r.components, 1);
+    assert_eq!(r.genus, Some(0));
+    assert_eq!(r.self_intersecting_faces, 0);
+    assert!(r.volume_mm3 > 0.0);
+    // Taubin: all 10 pairs, volume within 2 % of the unsmoothed surface.
+    assert_eq!(r.taubin_iterations, 10);
+    assert!(r.volume_change.abs() < 0.02, "{}", r.volume_change);
+    // Volume within 3 % of the stack's voxel volume.
+    let dv = r.volume_mm3 / r.stack_volume_mm3 - 1.0;
+    assert!(dv.abs() < 0.03, "volume {} vs stack {}", r.volume_mm3, r.stack_volume_mm3);
+    // Cut planes: inlet 2 mm behind the first slice (slice 2), outlet 1 mm
+    // in front of the last (slice 38).
+    let k = 0.8;
+    for c in &r.caps {
+        assert_eq!(c.slice, if c.patch == Patch::Outlet { 38 } else { 2 });
+        assert!(c.planarity_mm < 1e-9, "{:?}", c);
+        let d = c.area_mm2 / c.stack_area_mm2 - 1.0;
+        assert!(d.abs() < 0.05, "{:?}: {d}", c);
+        // And against the analytic disc / ellipse (true size).
+        let exact = if c.patch == Patch::Outlet {
+            std::f64::consts::PI * 7.0 * 4.5 * k * k
+        } else {
+            std::f64::consts::PI * 9.0 * k * k
+        };
+        assert!((c.area_mm2 / exact - 1.0).abs() < 0.05, "{:?} vs {exact}", c);
+    }
+    // The right inlet is at x < 0 (patient right), the left at x > 0, both
+    // on the plane y = (−5 + 2)·0.8 mm.
+    for (patch, sign) in [(Patch::InletRight, -1.0), (Patch::InletLeft, 1.0)] {
+        let f = s.patch_faces(patch);
+        assert!(!f.is_empty());
+        for t in &f {
+            for &i in t {
+                let v = s.mesh.vertices()[i as usize];
+                assert!(v[0] * sign > 0.0, "{patch:?} vertex {v:?}");
+                assert_eq!(v[1], -3.0 * k);
+            }
+        }
+    }
+    // Patches share vertices: every cap's rim vertex is also a wall vertex.
+    let wall: std::collections::HashSet<u32> = s.patch_faces(Patch::Wall).iter().flatten().copied().collect();
+    let outlet: std::collections::HashSet<u32> = s.patch_faces(Patch::Outlet).iter().flatten().copied().collect();
+    let shared = outlet.intersection(&wall).count();
+    assert!(shared > 20, "only {shared} outlet vertices are wall vertices");
+    // The inside point is inside the nasopharynx ellipse and between the caps.
+    let p = r.inside_point_mm;
+    assert!((p[0] / (7.0 * k)).powi(2) + (p[2] / (4.5 * k)).powi(2) < 1.0, "{p:?}");
+    assert!(p[1] > -3.0 * k && p[1] < 33.0 * k && r.inside_point_depth_mm > 2.0);
+}
+
+#[test]
+fn a_bridge_between_the_tubes_is_one_handle() {
+    let st = tubes(40, Some(25), Some(8..11));
+    let s = surface_from_stack(&st, 60.0, &SurfaceParams::default()).unwrap();
+    assert!(s.report.defects.is_empty(), "{:?}", s.report.defects);
+    assert_eq!(s.report.genus, Some(1));
+}
+
+#[test]
+fn glb_and_stl_read_back_with_the_same_vertices_bounds_and_triangles() {
+    let st = tubes(30, Some(18), None);
+    let dir = tempfile::tempdir().unwrap();
+    let opts = ExportOptions {
+        name: "tubes".into(),
+        ..Default::default()
+    };
+    let o = export(&st, 54.0, &SurfaceParams::default(), dir.path(), &opts).unwrap();
+    let m = &o.surface.mesh;
+    let meshes = dir.path().join("meshes");
+    for f in ["tubes.glb", "tubes.gltf", "tubes_multisolid.stl", "tubes.stl", "tubes_surface.json"] {
+        assert!(meshes.join(f).is_file(), "{f}");
+    }
+    let (lo, hi) = m.bbox();
+    // glTF, read with the gltf crate: nodes named by patch, per-node vertex counts.
+    let g = gltf::Gltf::from_slice(&std::fs::read(meshes.join("tubes.glb")).unwrap()).unwrap();
+    let blob = g.blob.clone().unwrap();
+    let doc = &g.document;
+    let mut names: Vec<String> = doc.nodes().map(|n| n.name().unwrap_or("").to_string()).collect();
+    names.sort();
+    assert_eq!(names, ["inlet_left", "inlet_right", "outlet", "wall"]);
+    let mut glb_lo = [f64::INFINITY; 3];
+    let mut glb_hi = [f64::NEG_INFINITY; 3];
+    for node in doc.nodes() {
+        let patch = Patch::ALL.iter().find(|p| Some(p.name()) == node.name()).unwrap();
+        let faces = o.surface.patch_faces(*patch);
+        let mut used: Vec<u32> = faces.iter().flatten().copied().collect();
+        used.sort_unstable();
+        used.dedup();
+        let mesh = node.mesh().unwrap();
+        let prim = mesh.primitives().next().unwrap();
+        let reader = prim.reader(|_| Some(&blob[..]));
+        let pos: Vec<[f32; 3]> = reader.read_positions().unwrap().collect();
+        let nrm: Vec<[f32; 3]> = reader.read_normals().unwrap().collect();
+        let idx: Vec<u32> = reader.read_indices().unwrap().into_u32().collect();
+        assert_eq!(pos.len(), used.len(), "{}", patch.name());
+        assert_eq!(nrm.len(), used.len());
+        assert_eq!(idx.len(), 3 * faces.len());
+        for n in &nrm {
+            let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+            assert!((l - 1.0).abs() < 1e-5);
+        }
+        // Cap normals point out of the airway: inlet anterior (+Z), outlet posterior (−Z).
+        if *patch != Patch::Wall {
+            let mean_z: f32 = nrm.iter().map(|n| n[2]).sum::<f32>() / nrm.len() as f32;
+            let want = if *patch == Patch::Outlet { -1.0 } else { 1.0 };
+            assert!(mean_z * want > 0.5, "{} mean normal Z {mean_z}", patch.name());
+        }
+        for p in &pos {
+            // glTF (X, Y, Z) = (x, z, −y) / 1000.
+            let a = [f64::from(p[0]) * 1e3, -f64::from(p[2]) * 1e3, f64::from(p[1]) * 1e3];
+            for k in 0..3 {
+                glb_lo[k] = glb_lo[k].min(a[k]);
+                glb_hi[k] = glb_hi[k].max(a[k]);
+            }
+        }
+    }
+    for k in 0..3 {
+        assert!((glb_lo[k] - lo[k]).abs() < 1e-4 && (glb_hi[k] - hi[k]).abs() < 1e-4);
+    }
+    // The project's reader (merging the patches' shared rim vertices).
+    for f in ["tubes.glb", "tubes.gltf"] {
+        let back = read_mesh(meshes.join(f), &MeshReadOptions::default()).unwrap();
+        assert_eq!(back.vertices().len(), m.vertices().len(), "{f}");
+        assert_eq!(back.faces().len(), m.faces().len(), "{f}");
+        let t = back.topology();
+        assert!(t.closed && t.consistently_oriented, "{f}: {t:?}");
+        assert!((back.signed_volume().0 / m.signed_volume().0 - 1.0).abs() < 1e-5);
+    }
+    // Binary STL: the same triangles (f32 positions).
+    let stl = read_mesh(meshes.join("tubes.stl"), &MeshReadOptions::default()).unwrap();
+    assert_eq!(stl.faces().len(), m.faces().len());
+    assert_eq!(stl.vertices().len(), m.vertices().len());
+    for (a, b) in stl.faces().iter().zip(m.faces()) {
+        for k in 0..3 {
+            let (p, q) = (stl.vertices()[a[k] as usize], m.vertices()[b[k] as usize]);
+            for c in 0..3 {
+                assert!((p[c] - q[c]).abs() < 1e-4, "{p:?} vs {q:?}");
+            }
+        }
+    }
+    // Multi-solid ASCII STL: four named solids, the whole closed surface.
+    let text = std::fs::read_to_string(meshes.join("tubes_multisolid.stl")).unwrap();
+    for name in ["wall", "inlet_right", "inlet_left", "outlet"] {
+        assert!(text.contains(&format!("solid {name}\n")) && text.contains(&format!("endsolid {name}\n")));
+    }
+    let multi = read_mesh(meshes.join("tubes_multisolid.stl"), &MeshReadOptions::default()).unwrap();
+    assert!(multi.topology().closed);
+    assert_eq!(multi.faces().len(), m.faces().len());
+    // OpenFOAM case: the surface in metres with the four regions.
+    let foam = o.openfoam.join("constant/triSurface/airway.stl");
+    let f = read_mesh(&foam, &MeshReadOptions { units: Some(Units::M), ..Default::default() }).unwrap();
+    assert!((f.extent_mm()[1] - m.extent_mm()[1]).abs() < 1e-3);
+    let snappy = std::fs::read_to_string(o.openfoam.join("system/snappyHexMeshDict")).unwrap();
+    assert!(snappy.contains("inlet_right { name inlet_right; }"));
+    assert!(o.openfoam.join("system/blockMeshDict").is_file());
+}
+
+#[test]
+fn stl_in_metres_with_units_m() {
+    let st = tubes(20, Some(12), None);
+    let dir = tempfile::tempdir().unwrap();
+    let opts = ExportOptions {
+        name: "m".into(),
+        stl_units: Units::M,
+        ..Default::default()
+    };
+    let o = export(&st, 60.0, &SurfaceParams::default(), dir.path(), &opts).unwrap();
+    let p = dir.path().join("meshes/m.stl");
+    // Read without units: looks like metres and is refused; with units m it matches.
+    assert!(read_mesh(&p, &MeshReadOptions::default()).is_err());
+    let back = read_mesh(&p, &MeshReadOptions { units: Some(Units::M), ..Default::default() }).unwrap();
+    assert!((back.extent_mm()[0] - o.surface.mesh.extent_mm()[0]).abs() < 1e-3);
+}
+
+#[test]
+fn bad_stacks_are_clear_errors_and_write_nothing() {
+    let p = SurfaceParams::default();
+    // Empty.
+    let mut empty = tubes(20, Some(12), None);
+    empty.classes.fill(0);
+    assert!(matches!(
+        surface_from_stack(&empty, 60.0, &p),
+        Err(SurfaceError::EmptyStack { slices: 20 })
+    ));
+    // Two tubes that never join: two pieces.
+    let apart = tubes(20, None, None);
+    let e = surface_from_stack(&apart, 60.0, &p).unwrap_err();
+    assert!(matches!(&e, SurfaceError::Disconnected { volumes_mm3, .. } if volumes_mm3.len() == 2), "{e}");
+    assert!(e.to_string().contains("2 disconnected pieces"), "{e}");
+    // An inlet plane outside the stack (y from −5 to 14 mm).
+    let st = tubes(20, Some(12), None);
+    let far = SurfaceParams { inlet_y_mm: Some(-30.0), ..Default::default() };
+    let e = surface_from_stack(&st, 60.0, &far).unwrap_err();
+    assert!(matches!(e, SurfaceError::CutOutside { which: "inlet", .. }), "{e}");
+    assert!(e.to_string().contains("-30.00"), "{e}");
+    // An inlet plane behind the outlet.
+    let crossed = SurfaceParams { inlet_y_mm: Some(13.0), ..Default::default() };
+    assert!(matches!(surface_from_stack(&st, 60.0, &crossed), Err(SurfaceError::CutOrder { .. })));
+    // An inlet plane in the nasopharynx only (slice 16): one side missing.
+    let back = SurfaceParams { inlet_y_mm: Some(11.0), ..Default::default() };
+    let e = surface_from_stack(&st, 60.0, &back).unwrap_err();
+    assert!(e.to_string().contains("passage") && e.to_string().contains("slice 16"), "{e}");
+    // Bad parameters.
+    let mu = SurfaceParams { taubin_mu: -0.4, ..Default::default() };
+    assert!(matches!(surface_from_stack(&st, 60.0, &mu), Err(SurfaceError::Param { field: "taubin_mu", .. })));
+    // Nothing is written on an error.
+    let dir = tempfile::tempdir().unwrap();
+    assert!(export(&apart, 60.0, &p, dir.path(), &ExportOptions::default()).is_err());
+    assert!(!dir.path().join("meshes").exists());
+}
+
+#[test]
+fn export_cli_prepares_a_missing_subject_and_refuses_unknown_ones() {
+    let Some(p044) = common::shared("data/nasalseg/labels/P044_seg.nrrd") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let study = dir.path().join("s.toml");
+    std::fs::write(
+        &study,
+        format!(
+            "name = \"s\"\n[input]\nkind = \"labels\"\nlabels = [3, 4, 5]\n[[subjects]]\nfile = \"{}\"\n",
+            p044.display()
+        ),
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let o = common::bin()
+        .args(["-q", "export"])
+        .arg(&study)
+        .args(["--subject", "P007", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no subject `P007` (subjects: P044)"));
+    let o = common::bin()
+        .args(["-q", "export"])
+        .arg(&study)
+        .args(["--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("average.nrrd does not exist"));
+    let t = std::time::Instant::now();
+    let o = common::bin()
+        .args(["-q", "export"])
+        .arg(&study)
+        .args(["--subject", "P044", "--json", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    eprintln!(
+        "P044: {} triangles, genus {}, volume {:.0} mm³ vs stack {:.0}, smoothing {:.4}, {:.1} s",
+        r["triangles"], r["genus"], r["volume_mm3"].as_f64().unwrap(), r["stack_volume_mm3"].as_f64().unwrap(),
+        r["volume_change"].as_f64().unwrap(), t.elapsed().as_secs_f64()
+    );
+    assert_eq!(r["components"], 1);
+    assert_eq!(r["self_intersecting_faces"], 0);
+    assert_eq!(r["topology"]["closed"], true);
+    assert!(r["volume_change"].as_f64().unwrap().abs() <= 0.02);
+    let dv = r["volume_mm3"].as_f64().unwrap() / r["stack_volume_mm3"].as_f64().unwrap() - 1.0;
+    assert!(dv.abs() < 0.03, "{dv}");
+    for c in r["caps"].as_array().unwrap() {
+        let d = c["area_mm2"].as_f64().unwrap() / c["stack_area_mm2"].as_f64().unwrap() - 1.0;
+        assert!(d.abs() < 0.05, "{c}");
+    }
+    assert!(out.join("stacks/subjects/P044.nrrd").is_file());
+    assert!(out.join("meshes/P044.glb").is_file());
+    assert!(out.join("meshes/P044_openfoam/system/snappyHexMeshDict").is_file());
+}
