@@ -14,7 +14,7 @@ venv=target/ci-venv
 [ -x "$venv/bin/python" ] || python3 -m venv "$venv"
 "$venv/bin/pip" install -q pymeshlab pynrrd "scikit-image==0.26.*"
 lap "pip (pymeshlab, pynrrd, scikit-image)"
-npm install --silent --no-audit --no-fund --prefix target/ci-npm gltf-validator@2 >/dev/null
+npm install --silent --no-audit --no-fund --prefix target/ci-npm gltf-validator@2.0.0-dev.3.10 >/dev/null
 lap "npm (gltf-validator)"
 if ! command -v snappyHexMesh >/dev/null; then
   SUDO=""; [ "$(id -u)" = 0 ] || SUDO=sudo

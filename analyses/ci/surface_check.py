@@ -9,7 +9,8 @@ For every case (a folder with meshes/NAME.glb and the stack it was made from):
     cut planes (trapezoid rule, computed here from the NRRD);
   * symmetric Hausdorff distance (all vertices) between the export and the
     unsmoothed marching-cubes surface of the same binary stack (scikit-image,
-    computed here): max <= slice spacing, mean <= pixel size (true size);
+    computed here; its largest component, as the export removes the stack's
+    stray voxel islands): max <= slice spacing, mean <= pixel size (true size);
   * bounding box extent in metres within [0.03, 0.2]; nodes named wall,
     inlet_right, inlet_left, outlet; each cap planar (max distance to its
     best-fit plane < 0.1 mm) with area within 5 % of the stack's
@@ -123,6 +124,23 @@ def components_sides(sl, x0, pixel):
     return out
 
 
+def largest_component(verts, faces):
+    """The largest vertex-connected component (stray voxel islands of the
+    stack are removed from the export as tiny components; so from the reference)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    n = len(verts)
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    g = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+    _, lab = connected_components(g, directed=False)
+    big = np.bincount(lab[faces[:, 0]]).argmax()
+    keep = lab[faces[:, 0]] == big
+    used = np.unique(faces[keep])
+    remap = -np.ones(n, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    return verts[used], remap[faces[keep]]
+
+
 def plane_fit(points):
     c = points.mean(axis=0)
     _, _, vt = np.linalg.svd(points - c, full_matrices=False)
@@ -186,6 +204,7 @@ def check_case(name, glb, stack_path, validator, results):
     slab = air[:, i_in : i_out + 1, :].astype(np.float32)
     slab = np.pad(slab, 1)
     verts, faces, _, _ = marching_cubes(slab, 0.5, spacing=(pixel * k, spacing * k, pixel * k))
+    verts, faces = largest_component(verts, faces)
     shift = np.array([origin[0] * k, (origin[1] + i_in * spacing) * k, origin[2] * k]) - np.array([pixel * k, spacing * k, pixel * k])
     ref = to_gltf_m(verts + shift)
     ms.add_mesh(pymeshlab.Mesh(vertex_matrix=ref, face_matrix=faces.astype(np.int32)), "reference")

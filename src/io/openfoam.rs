@@ -90,7 +90,7 @@ refinementSurfaces\n    {{\n        airway\n        {{\n            level ({lmin
 resolveFeatureAngle 30;\n\n    refinementRegions\n    {{\n    }}\n\n    locationInMesh ({lx:.9} {ly:.9} {lz:.9});\n    allowFreeStandingZoneFaces true;\n}}\n\n\
 snapControls\n{{\n    nSmoothPatch 3;\n    tolerance 2.0;\n    nSolveIter 30;\n    nRelaxIter 5;\n    nFeatureSnapIter 10;\n    implicitFeatureSnap true;\n    explicitFeatureSnap false;\n    multiRegionFeatureSnap false;\n}}\n\n\
 addLayersControls\n{{\n    relativeSizes true;\n    layers\n    {{\n    }}\n    expansionRatio 1.0;\n    finalLayerThickness 0.3;\n    minThickness 0.1;\n    nGrow 0;\n    featureAngle 60;\n    slipFeatureAngle 30;\n    nRelaxIter 3;\n    nSmoothSurfaceNormals 1;\n    nSmoothNormals 3;\n    nSmoothThickness 10;\n    maxFaceThicknessRatio 0.5;\n    maxThicknessToMedialRatio 0.3;\n    minMedialAxisAngle 90;\n    nBufferCellsNoExtrude 0;\n    nLayerIter 50;\n}}\n\n\
-meshQualityControls\n{{\n    maxNonOrtho 65;\n    maxBoundarySkewness 20;\n    maxInternalSkewness 4;\n    maxConcave 80;\n    minVol 1e-18;\n    minTetQuality 1e-15;\n    minArea -1;\n    minTwist 0.02;\n    minDeterminant 0.001;\n    minFaceWeight 0.05;\n    minVolRatio 0.01;\n    minTriangleTwist -1;\n    nSmoothScale 4;\n    errorReduction 0.75;\n    relaxed\n    {{\n        maxNonOrtho 75;\n    }}\n}}\n\n\
+meshQualityControls\n{{\n    maxNonOrtho 65;\n    maxBoundarySkewness 4;\n    maxInternalSkewness 3.5;\n    maxConcave 80;\n    minVol 1e-18;\n    minTetQuality 1e-15;\n    minArea -1;\n    minTwist 0.02;\n    minDeterminant 0.001;\n    minFaceWeight 0.05;\n    minVolRatio 0.01;\n    minTriangleTwist -1;\n    nSmoothScale 4;\n    errorReduction 0.75;\n    relaxed\n    {{\n        maxNonOrtho 75;\n    }}\n}}\n\n\
 mergeTolerance 1e-6;\n",
         lmin = spec.surface_level.0,
         lmax = spec.surface_level.1,
@@ -114,12 +114,15 @@ interpolationSchemes\n{\n    default linear;\n}\n\nsnGradSchemes\n{\n    default
     );
     let mut solution = header("dictionary", "fvSolution", "system");
     solution.push_str("solvers\n{\n}\n\nSIMPLE\n{\n}\n");
-    let allrun = "#!/bin/sh\n\
+    let allrun = "#!/bin/bash\n\
 # Meshes the airway surface (constant/triSurface/airway.stl, metres) with OpenFOAM:\n\
 # a background box, castellation and snapping to the surface, then the mesh check.\n\
 # Patches: inlet_right, inlet_left, outlet (type patch) and wall (type wall).\n\
-# Debian: apt-get install openfoam; the commands are then on PATH\n\
-# (otherwise source the OpenFOAM bashrc first).\n\
+# Debian: apt-get install openfoam puts the commands on PATH; their environment\n\
+# comes from /usr/share/openfoam/etc/bashrc (sourced here when not yet set).\n\
+if [ -z \"$WM_PROJECT_DIR\" ] && [ -f /usr/share/openfoam/etc/bashrc ]; then\n\
+    . /usr/share/openfoam/etc/bashrc\n\
+fi\n\
 cd \"$(dirname \"$0\")\" || exit 1\n\
 blockMesh > log.blockMesh 2>&1 || { echo 'blockMesh failed (log.blockMesh)'; exit 1; }\n\
 snappyHexMesh -overwrite > log.snappyHexMesh 2>&1 || { echo 'snappyHexMesh failed (log.snappyHexMesh)'; exit 1; }\n\

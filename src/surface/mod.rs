@@ -8,7 +8,8 @@
 //!    default the stack's ends moved inwards by an inset). Everything in
 //!    front of the inlet and behind the outlet is discarded.
 //! 2. **Field.** Per-slice signed distance of the airway ([`field`]),
-//!    linearly interpolated between slices (shape-based interpolation).
+//!    linearly interpolated between slices (shape-based interpolation),
+//!    sampled in-plane every [`SurfaceParams::field_step`] pixels.
 //! 3. **Iso-surface** in the **true-size aligned frame** (mm; origin AMS,
 //!    +x patient left, +y AMS→choana, +z superior; normalised × AMS–choana /
 //!    60) by marching tetrahedra ([`marching::iso_surface_padded`]) with the
@@ -76,6 +77,14 @@ pub struct SurfaceParams {
     pub min_component_fraction: f64,
     /// Clamp of the signed distance field, true-size mm.
     pub distance_clamp_mm: f64,
+    /// In-plane sampling step of the field, in stack pixels: the signed
+    /// distance (computed on the full pixel grid) is taken at every
+    /// `field_step`-th pixel in x and z before the iso-surface, which divides
+    /// the triangle count by about `field_step²` (1 = every pixel: ~1 M
+    /// triangles for a real airway at 0.25 mm pixels; 2 = ~0.35 M, but
+    /// features of one or two pixels at odd pixel positions are lost:
+    /// NasalSeg P044 measured 1.0 mm from its stack at 2 against 0.55 mm at 1).
+    pub field_step: usize,
 }
 
 impl Default for SurfaceParams {
@@ -91,6 +100,7 @@ impl Default for SurfaceParams {
             max_volume_change: 0.02,
             min_component_fraction: 0.01,
             distance_clamp_mm: 5.0,
+            field_step: 1,
         }
     }
 }
@@ -138,6 +148,9 @@ impl SurfaceParams {
                 "min_component_fraction",
                 format!("{} must be in [0, 1)", self.min_component_fraction),
             );
+        }
+        if !(1..=8).contains(&self.field_step) {
+            return bad("field_step", format!("{} must be 1 … 8", self.field_step));
         }
         if !(self.distance_clamp_mm.is_finite() && self.distance_clamp_mm > 0.0) {
             return bad("distance_clamp_mm", format!("{} must be > 0", self.distance_clamp_mm));
@@ -497,8 +510,13 @@ pub fn surface_from_stack(
     }
 
     // Field and iso-surface on the slab between the cut planes, true size.
-    let values = field::signed_distance(stack, i_in, i_out, k, params.distance_clamp_mm);
-    let p = stack.pixel_mm * k;
+    let full = field::signed_distance(stack, i_in, i_out, k, params.distance_clamp_mm);
+    let step = params.field_step;
+    let values = full
+        .slice(ndarray::s![..;step, .., ..;step])
+        .to_owned();
+    drop(full);
+    let p = stack.pixel_mm * k * step as f64;
     let s = stack.spacing_mm * k;
     let origin = [
         stack.origin_mm[0] * k,
@@ -667,7 +685,7 @@ pub fn surface_from_stack(
     }
 
     // Cap reports.
-    let px_area = p * p;
+    let px_area = (stack.pixel_mm * k).powi(2);
     let side_area = |right: bool| -> f64 {
         in_comp
             .iter()

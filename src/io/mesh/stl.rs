@@ -190,10 +190,26 @@ fn unit_normal(p: [[f64; 3]; 3]) -> [f64; 3] {
 /// Encodes named parts as one multi-solid ASCII STL (`solid NAME …
 /// endsolid NAME` per part, in order), coordinates multiplied by `scale`
 /// (1 for mm, 0.001 for metres).
+/// Numbers are written with a fixed number of decimals: 6 in mm
+/// (`scale` = 1, i.e. 1 nm), 9 in metres.
 pub fn encode_multisolid(vertices: &[[f64; 3]], parts: &[(&str, Vec<[u32; 3]>)], scale: f64) -> String {
+    use std::fmt::Write;
+    let d = (6.0 - scale.log10()).round().clamp(0.0, 15.0) as usize;
     let v: Vec<[f64; 3]> = vertices.iter().map(|p| p.map(|c| c * scale)).collect();
-    parts
-        .iter()
-        .map(|(name, faces)| encode_ascii(name, &v, faces))
-        .collect()
+    let mut s = String::new();
+    for (name, faces) in parts {
+        let _ = writeln!(s, "solid {name}");
+        for t in faces {
+            let p = t.map(|i| v[i as usize]);
+            let n = unit_normal(p);
+            let _ = writeln!(s, "  facet normal {:.6} {:.6} {:.6}", n[0], n[1], n[2]);
+            s.push_str("    outer loop\n");
+            for q in p {
+                let _ = writeln!(s, "      vertex {:.d$} {:.d$} {:.d$}", q[0], q[1], q[2]);
+            }
+            s.push_str("    endloop\n  endfacet\n");
+        }
+        let _ = writeln!(s, "endsolid {name}");
+    }
+    s
 }
