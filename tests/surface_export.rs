@@ -67,7 +67,11 @@ fn tubes_give_one_closed_outward_genus_0_surface_with_planar_caps() {
     let s = surface_from_stack(&st, 48.0, &SurfaceParams::default()).unwrap();
     let r = &s.report;
     assert!(r.defects.is_empty(), "{:?}", r.defects);
-    assert!(r.topology.closed && r.topology.consistently_oriented, "{:?}", r.topology);
+    assert!(
+        r.topology.closed && r.topology.consistently_oriented,
+        "{:?}",
+        r.topology
+    );
     assert_eq!(r.components, 1);
     assert_eq!(r.genus, Some(0));
     assert_eq!(r.self_intersecting_faces, 0);
@@ -77,7 +81,12 @@ fn tubes_give_one_closed_outward_genus_0_surface_with_planar_caps() {
     assert!(r.volume_change.abs() < 0.02, "{}", r.volume_change);
     // Volume within 3 % of the stack's voxel volume.
     let dv = r.volume_mm3 / r.stack_volume_mm3 - 1.0;
-    assert!(dv.abs() < 0.03, "volume {} vs stack {}", r.volume_mm3, r.stack_volume_mm3);
+    assert!(
+        dv.abs() < 0.03,
+        "volume {} vs stack {}",
+        r.volume_mm3,
+        r.stack_volume_mm3
+    );
     // Cut planes: inlet 2 mm behind the first slice (slice 2), outlet 1 mm
     // in front of the last (slice 38).
     let k = 0.8;
@@ -92,7 +101,11 @@ fn tubes_give_one_closed_outward_genus_0_surface_with_planar_caps() {
         } else {
             std::f64::consts::PI * 9.0 * k * k
         };
-        assert!((c.area_mm2 / exact - 1.0).abs() < 0.05, "{:?} vs {exact}", c);
+        assert!(
+            (c.area_mm2 / exact - 1.0).abs() < 0.05,
+            "{:?} vs {exact}",
+            c
+        );
     }
     // The right inlet is at x < 0 (patient right), the left at x > 0, both
     // on the plane y = (−5 + 2)·0.8 mm.
@@ -108,13 +121,29 @@ fn tubes_give_one_closed_outward_genus_0_surface_with_planar_caps() {
         }
     }
     // Patches share vertices: every cap's rim vertex is also a wall vertex.
-    let wall: std::collections::HashSet<u32> = s.patch_faces(Patch::Wall).iter().flatten().copied().collect();
-    let outlet: std::collections::HashSet<u32> = s.patch_faces(Patch::Outlet).iter().flatten().copied().collect();
+    let wall: std::collections::HashSet<u32> = s
+        .patch_faces(Patch::Wall)
+        .iter()
+        .flatten()
+        .copied()
+        .collect();
+    let outlet: std::collections::HashSet<u32> = s
+        .patch_faces(Patch::Outlet)
+        .iter()
+        .flatten()
+        .copied()
+        .collect();
     let shared = outlet.intersection(&wall).count();
-    assert!(shared > 20, "only {shared} outlet vertices are wall vertices");
+    assert!(
+        shared > 20,
+        "only {shared} outlet vertices are wall vertices"
+    );
     // The inside point is inside the nasopharynx ellipse and between the caps.
     let p = r.inside_point_mm;
-    assert!((p[0] / (7.0 * k)).powi(2) + (p[2] / (4.5 * k)).powi(2) < 1.0, "{p:?}");
+    assert!(
+        (p[0] / (7.0 * k)).powi(2) + (p[2] / (4.5 * k)).powi(2) < 1.0,
+        "{p:?}"
+    );
     assert!(p[1] > -3.0 * k && p[1] < 33.0 * k && r.inside_point_depth_mm > 2.0);
 }
 
@@ -137,7 +166,13 @@ fn glb_and_stl_read_back_with_the_same_vertices_bounds_and_triangles() {
     let o = export(&st, 54.0, &SurfaceParams::default(), dir.path(), &opts).unwrap();
     let m = &o.surface.mesh;
     let meshes = dir.path().join("meshes");
-    for f in ["tubes.glb", "tubes.gltf", "tubes_multisolid.stl", "tubes.stl", "tubes_surface.json"] {
+    for f in [
+        "tubes.glb",
+        "tubes.gltf",
+        "tubes_multisolid.stl",
+        "tubes.stl",
+        "tubes_surface.json",
+    ] {
         assert!(meshes.join(f).is_file(), "{f}");
     }
     let (lo, hi) = m.bbox();
@@ -145,13 +180,19 @@ fn glb_and_stl_read_back_with_the_same_vertices_bounds_and_triangles() {
     let g = gltf::Gltf::from_slice(&std::fs::read(meshes.join("tubes.glb")).unwrap()).unwrap();
     let blob = g.blob.clone().unwrap();
     let doc = &g.document;
-    let mut names: Vec<String> = doc.nodes().map(|n| n.name().unwrap_or("").to_string()).collect();
+    let mut names: Vec<String> = doc
+        .nodes()
+        .map(|n| n.name().unwrap_or("").to_string())
+        .collect();
     names.sort();
     assert_eq!(names, ["inlet_left", "inlet_right", "outlet", "wall"]);
     let mut glb_lo = [f64::INFINITY; 3];
     let mut glb_hi = [f64::NEG_INFINITY; 3];
     for node in doc.nodes() {
-        let patch = Patch::ALL.iter().find(|p| Some(p.name()) == node.name()).unwrap();
+        let patch = Patch::ALL
+            .iter()
+            .find(|p| Some(p.name()) == node.name())
+            .unwrap();
         let faces = o.surface.patch_faces(*patch);
         let mut used: Vec<u32> = faces.iter().flatten().copied().collect();
         used.sort_unstable();
@@ -173,11 +214,19 @@ fn glb_and_stl_read_back_with_the_same_vertices_bounds_and_triangles() {
         if *patch != Patch::Wall {
             let mean_z: f32 = nrm.iter().map(|n| n[2]).sum::<f32>() / nrm.len() as f32;
             let want = if *patch == Patch::Outlet { -1.0 } else { 1.0 };
-            assert!(mean_z * want > 0.5, "{} mean normal Z {mean_z}", patch.name());
+            assert!(
+                mean_z * want > 0.5,
+                "{} mean normal Z {mean_z}",
+                patch.name()
+            );
         }
         for p in &pos {
             // glTF (X, Y, Z) = (x, z, −y) / 1000.
-            let a = [f64::from(p[0]) * 1e3, -f64::from(p[2]) * 1e3, f64::from(p[1]) * 1e3];
+            let a = [
+                f64::from(p[0]) * 1e3,
+                -f64::from(p[2]) * 1e3,
+                f64::from(p[1]) * 1e3,
+            ];
             for k in 0..3 {
                 glb_lo[k] = glb_lo[k].min(a[k]);
                 glb_hi[k] = glb_hi[k].max(a[k]);
@@ -211,14 +260,28 @@ fn glb_and_stl_read_back_with_the_same_vertices_bounds_and_triangles() {
     // Multi-solid ASCII STL: four named solids, the whole closed surface.
     let text = std::fs::read_to_string(meshes.join("tubes_multisolid.stl")).unwrap();
     for name in ["wall", "inlet_right", "inlet_left", "outlet"] {
-        assert!(text.contains(&format!("solid {name}\n")) && text.contains(&format!("endsolid {name}\n")));
+        assert!(
+            text.contains(&format!("solid {name}\n"))
+                && text.contains(&format!("endsolid {name}\n"))
+        );
     }
-    let multi = read_mesh(meshes.join("tubes_multisolid.stl"), &MeshReadOptions::default()).unwrap();
+    let multi = read_mesh(
+        meshes.join("tubes_multisolid.stl"),
+        &MeshReadOptions::default(),
+    )
+    .unwrap();
     assert!(multi.topology().closed);
     assert_eq!(multi.faces().len(), m.faces().len());
     // OpenFOAM case: the surface in metres with the four regions.
     let foam = o.openfoam.join("constant/triSurface/airway.stl");
-    let f = read_mesh(&foam, &MeshReadOptions { units: Some(Units::M), ..Default::default() }).unwrap();
+    let f = read_mesh(
+        &foam,
+        &MeshReadOptions {
+            units: Some(Units::M),
+            ..Default::default()
+        },
+    )
+    .unwrap();
     assert!((f.extent_mm()[1] - m.extent_mm()[1]).abs() < 1e-3);
     let snappy = std::fs::read_to_string(o.openfoam.join("system/snappyHexMeshDict")).unwrap();
     assert!(snappy.contains("inlet_right { name inlet_right; }"));
@@ -238,7 +301,14 @@ fn stl_in_metres_with_units_m() {
     let p = dir.path().join("meshes/m.stl");
     // Read without units: looks like metres and is refused; with units m it matches.
     assert!(read_mesh(&p, &MeshReadOptions::default()).is_err());
-    let back = read_mesh(&p, &MeshReadOptions { units: Some(Units::M), ..Default::default() }).unwrap();
+    let back = read_mesh(
+        &p,
+        &MeshReadOptions {
+            units: Some(Units::M),
+            ..Default::default()
+        },
+    )
+    .unwrap();
     assert!((back.extent_mm()[0] - o.surface.mesh.extent_mm()[0]).abs() < 1e-3);
 }
 
@@ -255,24 +325,54 @@ fn bad_stacks_are_clear_errors_and_write_nothing() {
     // Two tubes that never join: two pieces.
     let apart = tubes(20, None, None);
     let e = surface_from_stack(&apart, 60.0, &p).unwrap_err();
-    assert!(matches!(&e, SurfaceError::Disconnected { volumes_mm3, .. } if volumes_mm3.len() == 2), "{e}");
+    assert!(
+        matches!(&e, SurfaceError::Disconnected { volumes_mm3, .. } if volumes_mm3.len() == 2),
+        "{e}"
+    );
     assert!(e.to_string().contains("2 disconnected pieces"), "{e}");
     // An inlet plane outside the stack (y from −5 to 14 mm).
     let st = tubes(20, Some(12), None);
-    let far = SurfaceParams { inlet_y_mm: Some(-30.0), ..Default::default() };
+    let far = SurfaceParams {
+        inlet_y_mm: Some(-30.0),
+        ..Default::default()
+    };
     let e = surface_from_stack(&st, 60.0, &far).unwrap_err();
-    assert!(matches!(e, SurfaceError::CutOutside { which: "inlet", .. }), "{e}");
+    assert!(
+        matches!(e, SurfaceError::CutOutside { which: "inlet", .. }),
+        "{e}"
+    );
     assert!(e.to_string().contains("-30.00"), "{e}");
     // An inlet plane behind the outlet.
-    let crossed = SurfaceParams { inlet_y_mm: Some(13.0), ..Default::default() };
-    assert!(matches!(surface_from_stack(&st, 60.0, &crossed), Err(SurfaceError::CutOrder { .. })));
+    let crossed = SurfaceParams {
+        inlet_y_mm: Some(13.0),
+        ..Default::default()
+    };
+    assert!(matches!(
+        surface_from_stack(&st, 60.0, &crossed),
+        Err(SurfaceError::CutOrder { .. })
+    ));
     // An inlet plane in the nasopharynx only (slice 16): one side missing.
-    let back = SurfaceParams { inlet_y_mm: Some(11.0), ..Default::default() };
+    let back = SurfaceParams {
+        inlet_y_mm: Some(11.0),
+        ..Default::default()
+    };
     let e = surface_from_stack(&st, 60.0, &back).unwrap_err();
-    assert!(e.to_string().contains("passage") && e.to_string().contains("slice 16"), "{e}");
+    assert!(
+        e.to_string().contains("passage") && e.to_string().contains("slice 16"),
+        "{e}"
+    );
     // Bad parameters.
-    let mu = SurfaceParams { taubin_mu: -0.4, ..Default::default() };
-    assert!(matches!(surface_from_stack(&st, 60.0, &mu), Err(SurfaceError::Param { field: "taubin_mu", .. })));
+    let mu = SurfaceParams {
+        taubin_mu: -0.4,
+        ..Default::default()
+    };
+    assert!(matches!(
+        surface_from_stack(&st, 60.0, &mu),
+        Err(SurfaceError::Param {
+            field: "taubin_mu",
+            ..
+        })
+    ));
     // Nothing is written on an error.
     let dir = tempfile::tempdir().unwrap();
     assert!(export(&apart, 60.0, &p, dir.path(), &ExportOptions::default()).is_err());
@@ -325,8 +425,12 @@ fn export_cli_prepares_a_missing_subject_and_refuses_unknown_ones() {
     let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     eprintln!(
         "P044: {} triangles, genus {}, volume {:.0} mm³ vs stack {:.0}, smoothing {:.4}, {:.1} s",
-        r["triangles"], r["genus"], r["volume_mm3"].as_f64().unwrap(), r["stack_volume_mm3"].as_f64().unwrap(),
-        r["volume_change"].as_f64().unwrap(), t.elapsed().as_secs_f64()
+        r["triangles"],
+        r["genus"],
+        r["volume_mm3"].as_f64().unwrap(),
+        r["stack_volume_mm3"].as_f64().unwrap(),
+        r["volume_change"].as_f64().unwrap(),
+        t.elapsed().as_secs_f64()
     );
     assert_eq!(r["components"], 1);
     assert_eq!(r["self_intersecting_faces"], 0);
@@ -340,5 +444,8 @@ fn export_cli_prepares_a_missing_subject_and_refuses_unknown_ones() {
     }
     assert!(out.join("stacks/subjects/P044.nrrd").is_file());
     assert!(out.join("meshes/P044.glb").is_file());
-    assert!(out.join("meshes/P044_openfoam/system/snappyHexMeshDict").is_file());
+    assert!(
+        out.join("meshes/P044_openfoam/system/snappyHexMeshDict")
+            .is_file()
+    );
 }

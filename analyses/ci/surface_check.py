@@ -9,8 +9,9 @@ For every case (a folder with meshes/NAME.glb and the stack it was made from):
     cut planes (trapezoid rule, computed here from the NRRD);
   * symmetric Hausdorff distance (all vertices) between the export and the
     unsmoothed marching-cubes surface of the same binary stack (scikit-image,
-    computed here; its largest component, as the export removes the stack's
-    stray voxel islands): max <= slice spacing, mean <= pixel size (true size);
+    computed here; from the reference, its components below 1 % of the
+    largest's volume are left out, as the export removes such stray voxel
+    islands): max <= slice spacing, mean <= pixel size (true size);
   * bounding box extent in metres within [0.03, 0.2]; nodes named wall,
     inlet_right, inlet_left, outlet; each cap planar (max distance to its
     best-fit plane < 0.1 mm) with area within 5 % of the stack's
@@ -124,17 +125,20 @@ def components_sides(sl, x0, pixel):
     return out
 
 
-def largest_component(verts, faces):
-    """The largest vertex-connected component (stray voxel islands of the
-    stack are removed from the export as tiny components; so from the reference)."""
+def large_components(verts, faces, fraction=0.01):
+    """The components whose |volume| is at least `fraction` of the largest's
+    (the export removes the stack's stray voxel islands the same way:
+    [surface] min_component_fraction = 0.01)."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
     n = len(verts)
     e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     g = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
     _, lab = connected_components(g, directed=False)
-    big = np.bincount(lab[faces[:, 0]]).argmax()
-    keep = lab[faces[:, 0]] == big
+    fl = lab[faces[:, 0]]
+    a, b, c = (verts[faces[:, i]] - verts.mean(axis=0) for i in range(3))
+    vol = np.bincount(fl, weights=np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0)
+    keep = np.abs(vol[fl]) >= fraction * np.abs(vol).max()
     used = np.unique(faces[keep])
     remap = -np.ones(n, dtype=np.int64)
     remap[used] = np.arange(len(used))
@@ -204,15 +208,19 @@ def check_case(name, glb, stack_path, validator, results):
     slab = air[:, i_in : i_out + 1, :].astype(np.float32)
     slab = np.pad(slab, 1)
     verts, faces, _, _ = marching_cubes(slab, 0.5, spacing=(pixel * k, spacing * k, pixel * k))
-    verts, faces = largest_component(verts, faces)
     shift = np.array([origin[0] * k, (origin[1] + i_in * spacing) * k, origin[2] * k]) - np.array([pixel * k, spacing * k, pixel * k])
-    ref = to_gltf_m(verts + shift)
-    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=ref, face_matrix=faces.astype(np.int32)), "reference")
+    # Export -> reference: every exported vertex near the stack's surface
+    # (all of it); reference -> export: the stack's surface without the
+    # islands the export removes (components < 1 % of the largest volume).
+    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=to_gltf_m(verts + shift), face_matrix=faces.astype(np.int32)), "reference_all")
+    all_id = ms.current_mesh_id()
+    kv, kf = large_components(verts, faces)
+    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=to_gltf_m(kv + shift), face_matrix=kf.astype(np.int32)), "reference_main")
     ref_id = ms.current_mesh_id()
     exp_id = 0
     nv_exp = ms.mesh(exp_id).vertex_number()
     nv_ref = ms.mesh(ref_id).vertex_number()
-    h1 = ms.get_hausdorff_distance(sampledmesh=exp_id, targetmesh=ref_id, samplevert=True, sampleedge=False, sampleface=False, samplenum=nv_exp)
+    h1 = ms.get_hausdorff_distance(sampledmesh=exp_id, targetmesh=all_id, samplevert=True, sampleedge=False, sampleface=False, samplenum=nv_exp)
     h2 = ms.get_hausdorff_distance(sampledmesh=ref_id, targetmesh=exp_id, samplevert=True, sampleedge=False, sampleface=False, samplenum=nv_ref)
     hmax = max(h1["max"], h2["max"])
     n1, n2 = h1.get("n_samples", nv_exp), h2.get("n_samples", nv_ref)

@@ -106,7 +106,14 @@ pub fn run(global: &GlobalArgs, args: DemoArgs) -> anyhow::Result<()> {
         crate::pipeline::export::export(
             &outcome.average,
             outcome.mean_ams_choana_mm,
-            &Default::default(),
+            // Every second pixel in-plane: 0.43 M instead of 1.1 M triangles.
+            // At field_step 1 pymeshlab's self-intersection test flags 44
+            // faces of the phantom's flat septum (336 already on the
+            // unsmoothed surface) that our own test does not (unresolved).
+            &crate::surface::SurfaceParams {
+                field_step: 2,
+                ..Default::default()
+            },
             &args.out,
             &crate::pipeline::export::ExportOptions {
                 provenance: serde_json::json!({ "study": study.name, "stack": "stacks/average.nrrd" }),

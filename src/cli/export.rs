@@ -31,8 +31,9 @@ pub struct ExportArgs {
     /// Write a surface that fails the CFD checks (with a warning) instead of refusing it.
     #[arg(long)]
     pub allow_defects: bool,
-    /// Background cell size of the OpenFOAM case, mm.
-    #[arg(long, default_value_t = 1.0, value_name = "MM")]
+    /// Background cell size of the OpenFOAM case, mm (refined once at the
+    /// surface; 1.5 mm meshes the demo average in ~1 min to 66 k cells).
+    #[arg(long, default_value_t = 1.5, value_name = "MM")]
     pub cell_mm: f64,
     /// Print the surface report as JSON on stdout.
     #[arg(long)]
@@ -52,7 +53,12 @@ pub fn read_true_size_stack(path: &Path) -> anyhow::Result<(crate::slice::SliceS
         })?
         .trim()
         .parse::<f64>()
-        .with_context(|| format!("{}: `rhinomorph_ams_choana_mm` is not a number", path.display()))?;
+        .with_context(|| {
+            format!(
+                "{}: `rhinomorph_ams_choana_mm` is not a number",
+                path.display()
+            )
+        })?;
     anyhow::ensure!(
         ams.is_finite() && ams > 0.0,
         "{}: rhinomorph_ams_choana_mm = {ams} must be a positive length",
@@ -81,18 +87,22 @@ pub fn run(global: &GlobalArgs, args: ExportArgs) -> anyhow::Result<()> {
             ("average".to_string(), p, None)
         }
         Some(id) => {
-            let subject = study.subjects.iter().find(|s| &s.id == id).with_context(|| {
-                format!(
-                    "{}: no subject `{id}` (subjects: {})",
-                    args.study.display(),
-                    study
-                        .subjects
-                        .iter()
-                        .map(|s| s.id.as_str())
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                )
-            })?;
+            let subject = study
+                .subjects
+                .iter()
+                .find(|s| &s.id == id)
+                .with_context(|| {
+                    format!(
+                        "{}: no subject `{id}` (subjects: {})",
+                        args.study.display(),
+                        study
+                            .subjects
+                            .iter()
+                            .map(|s| s.id.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    )
+                })?;
             let file = subject
                 .files
                 .first()
@@ -136,7 +146,11 @@ pub fn run(global: &GlobalArgs, args: ExportArgs) -> anyhow::Result<()> {
     }
     if !global.quiet {
         eprintln!("{}", export::summary(&o));
-        eprintln!("wrote {} and {}", out.join("meshes").display(), o.openfoam.display());
+        eprintln!(
+            "wrote {} and {}",
+            out.join("meshes").display(),
+            o.openfoam.display()
+        );
     }
     Ok(())
 }

@@ -157,7 +157,10 @@ mod tests {
         let files = case_files(&spec, "solid wall\nendsolid wall\n".into());
         let block = &files[1].1;
         // x: (0.04 + 4·0.0015) / 0.0015 = 30.67 → 31 cells; y: 50.67 → 51; z: 44.
-        assert!(block.contains("hex (0 1 2 3 4 5 6 7) (31 51 44)"), "{block}");
+        assert!(
+            block.contains("hex (0 1 2 3 4 5 6 7) (31 51 44)"),
+            "{block}"
+        );
         let snappy = &files[2].1;
         assert!(snappy.contains("wall { name wall; }"));
         assert!(snappy.contains("patchInfo { type wall; }"));

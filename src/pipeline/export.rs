@@ -50,7 +50,7 @@ impl Default for ExportOptions {
             stl_units: Units::Mm,
             allow_defects: false,
             openfoam: None,
-            openfoam_cell_mm: 1.0,
+            openfoam_cell_mm: 1.5,
             provenance: serde_json::Value::Null,
         }
     }
@@ -72,7 +72,11 @@ pub struct ExportOutcome {
 }
 
 /// The `extras` of the glTF asset.
-fn asset_extras(report: &SurfaceReport, opts: &ExportOptions, params: &SurfaceParams) -> serde_json::Value {
+fn asset_extras(
+    report: &SurfaceReport,
+    opts: &ExportOptions,
+    params: &SurfaceParams,
+) -> serde_json::Value {
     serde_json::json!({
         "units": "m",
         "frame": "rhinomorph aligned anatomical frame at true size (origin AMS; aligned +x patient left, +y AMS to choana, +z superior), in glTF axes: +X patient left, +Y superior, +Z anterior (X, Y, Z) = (x, z, -y) / 1000",
@@ -164,8 +168,10 @@ pub fn export(
     let gltf_json = gltf::encode_parts(v, &parts, extras, false)
         .map_err(|e| anyhow::anyhow!("glTF of `{name}`: {e}"))?;
     let scale = 1.0 / opts.stl_units.to_mm();
-    let named: Vec<(&str, Vec<[u32; 3]>)> =
-        patch_faces.iter().map(|(p, f)| (p.name(), f.clone())).collect();
+    let named: Vec<(&str, Vec<[u32; 3]>)> = patch_faces
+        .iter()
+        .map(|(p, f)| (p.name(), f.clone()))
+        .collect();
     let multi = stl::encode_multisolid(v, &named, scale);
     let scaled: Vec<[f64; 3]> = v.iter().map(|p| p.map(|c| c * scale)).collect();
     let binary = stl::encode_binary(&scaled, surface.mesh.faces());
@@ -204,7 +210,10 @@ pub fn export(
     };
     put(meshes.join(format!("{name}.glb")), &glb)?;
     put(meshes.join(format!("{name}.gltf")), &gltf_json)?;
-    put(meshes.join(format!("{name}_multisolid.stl")), multi.as_bytes())?;
+    put(
+        meshes.join(format!("{name}_multisolid.stl")),
+        multi.as_bytes(),
+    )?;
     put(meshes.join(format!("{name}.stl")), &binary)?;
     put(meshes.join(format!("{name}_surface.json")), &report_json)?;
     for (rel, text) in openfoam::case_files(&spec, foam_stl) {

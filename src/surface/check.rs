@@ -9,8 +9,10 @@
 //!   ~ twice the mean edge length) is tested with Möller's interval test
 //!   (T. Möller, "A fast triangle-triangle intersection test", J. Graphics
 //!   Tools 2:25, 1997); coplanar pairs are tested in 2-D (edge crossings and
-//!   containment, strictly). Pairs sharing a vertex or an edge are not
-//!   tested (pymeshlab's check in CI covers folds there). Parallel over
+//!   containment, strictly). Pairs sharing one vertex are tested by whether
+//!   an edge opposite the shared vertex crosses the other triangle (or, when
+//!   coplanar, by the 2-D overlap); pairs sharing an edge meet only on it
+//!   unless folded flat onto each other, which is tested. Parallel over
 //!   triangles (rayon).
 
 use rayon::prelude::*;
@@ -180,7 +182,79 @@ fn coplanar_overlap(t1: [V3; 3], t2: [V3; 3], n: V3) -> bool {
     inside(p2, c1) || inside(p1, c2)
 }
 
-/// Indices of the faces that intersect a face they share no vertex with.
+/// Whether segment `p`–`q` crosses the interior of triangle `t` (strictly).
+pub fn segment_hits_triangle(p: V3, q: V3, t: [V3; 3]) -> bool {
+    let orient = |a: V3, b: V3, c: V3, d: V3| dot(sub(a, d), cross(sub(b, d), sub(c, d)));
+    let scale = [p, q, t[0], t[1], t[2]]
+        .iter()
+        .flat_map(|v| v.iter())
+        .fold(0.0f64, |m, c| m.max(c.abs()))
+        .max(1.0);
+    let eps = 1e-12 * scale * scale * scale;
+    let (s1, s2) = (orient(t[0], t[1], t[2], p), orient(t[0], t[1], t[2], q));
+    if !((s1 > eps && s2 < -eps) || (s1 < -eps && s2 > eps)) {
+        return false;
+    }
+    let e = [
+        orient(p, q, t[0], t[1]),
+        orient(p, q, t[1], t[2]),
+        orient(p, q, t[2], t[0]),
+    ];
+    e.iter().all(|&x| x > eps) || e.iter().all(|&x| x < -eps)
+}
+
+fn coplanar(a: [V3; 3], b: [V3; 3]) -> bool {
+    let n = cross(sub(a[1], a[0]), sub(a[2], a[0]));
+    let l = dot(n, n).sqrt();
+    let size = [a[1], a[2], b[0], b[1], b[2]]
+        .iter()
+        .map(|p| dot(sub(*p, a[0]), sub(*p, a[0])).sqrt())
+        .fold(0.0f64, f64::max);
+    l > 0.0
+        && b.iter()
+            .all(|p| dot(n, sub(*p, a[0])).abs() <= 1e-9 * l * size.max(1e-300))
+}
+
+/// Two triangles sharing an edge overlap (beyond the edge) only when they
+/// are coplanar with their third vertices on the same side of the edge (a
+/// triangle folded onto its neighbour, as tangential drift in a flat region
+/// can make).
+fn folded_onto(a: &[u32; 3], ta: [V3; 3], b: &[u32; 3], tb: [V3; 3]) -> bool {
+    let (Some(ka), Some(kb)) = (
+        (0..3).find(|&k| !b.contains(&a[k])),
+        (0..3).find(|&k| !a.contains(&b[k])),
+    ) else {
+        return false;
+    };
+    if !coplanar(ta, tb) {
+        return false;
+    }
+    let (p, q) = (ta[(ka + 1) % 3], ta[(ka + 2) % 3]);
+    let e = sub(q, p);
+    dot(cross(e, sub(ta[ka], p)), cross(e, sub(tb[kb], p))) > 0.0
+}
+
+/// Two triangles sharing exactly one vertex intersect beyond it when the
+/// edge opposite the shared vertex of one crosses the other (the planes
+/// meet in a line through the shared vertex; the shorter of the two
+/// segments it cuts from the triangles ends on an opposite edge).
+fn shared_vertex_intersect(a: &[u32; 3], ta: [V3; 3], b: &[u32; 3], tb: [V3; 3]) -> bool {
+    let opposite = |f: &[u32; 3], t: [V3; 3], other: &[u32; 3]| -> (V3, V3) {
+        let k = (0..3).find(|&k| other.contains(&f[k])).unwrap_or(0);
+        (t[(k + 1) % 3], t[(k + 2) % 3])
+    };
+    if coplanar(ta, tb) {
+        let n = cross(sub(ta[1], ta[0]), sub(ta[2], ta[0]));
+        return coplanar_overlap(ta, tb, n);
+    }
+    let (p, q) = opposite(a, ta, b);
+    let (r, s) = opposite(b, tb, a);
+    segment_hits_triangle(p, q, tb) || segment_hits_triangle(r, s, ta)
+}
+
+/// Indices of the faces that intersect another face: pairs sharing no
+/// vertex by the full test, pairs sharing one vertex by the opposite-edge
+/// test; pairs sharing an edge are not tested.
 pub fn self_intersecting_faces(vertices: &[[f64; 3]], faces: &[[u32; 3]]) -> Vec<usize> {
     if faces.is_empty() {
         return Vec::new();
@@ -234,14 +308,24 @@ pub fn self_intersecting_faces(vertices: &[[f64; 3]], faces: &[[u32; 3]]) -> Vec
                             }
                             seen.push(g);
                             let u = faces[g as usize];
-                            if u.iter().any(|x| t.contains(x)) {
+                            let shared = u.iter().filter(|x| t.contains(x)).count();
+                            if shared == 3 {
                                 continue;
                             }
                             let (lo2, hi2) = bbox(&u);
                             if (0..3).any(|a| lo2[a] > hi[a] || hi2[a] < lo[a]) {
                                 continue;
                             }
-                            if triangles_intersect(tri, u.map(|i| vertices[i as usize])) {
+                            let tri2 = u.map(|i| vertices[i as usize]);
+                            if shared == 2 {
+                                if folded_onto(&t, tri, &u, tri2) {
+                                    return true;
+                                }
+                            } else if shared == 1 {
+                                if shared_vertex_intersect(&t, tri, &u, tri2) {
+                                    return true;
+                                }
+                            } else if triangles_intersect(tri, tri2) {
                                 return true;
                             }
                         }
@@ -276,6 +360,31 @@ mod tests {
         assert!(triangles_intersect(a, e));
         let f = [[5.0, 0.0, 0.0], [6.0, 0.0, 0.0], [5.0, 1.0, 0.0]];
         assert!(!triangles_intersect(a, f));
+    }
+
+    #[test]
+    fn triangles_sharing_a_vertex_intersect_only_when_one_passes_through_the_other() {
+        let v = [0.0, 0.0, 0.0];
+        let a = [v, [2.0, 0.0, 0.0], [0.0, 2.0, 0.0]];
+        // Shares v, dips through a's interior.
+        let b = [v, [1.0, 1.0, -0.5], [0.5, 0.5, 0.5]];
+        assert!(shared_vertex_intersect(&[0, 1, 2], a, &[0, 3, 4], b));
+        // Shares v, stays above.
+        let c = [v, [1.0, 1.0, 0.5], [0.5, 0.2, 0.5]];
+        assert!(!shared_vertex_intersect(&[0, 1, 2], a, &[0, 3, 4], c));
+        // A fan around a vertex (neighbours of a closed mesh) does not intersect.
+        let d = [v, [0.0, 2.0, 0.0], [-2.0, 0.0, 0.5]];
+        assert!(!shared_vertex_intersect(&[0, 1, 2], a, &[0, 6, 5], d));
+        // Coplanar, sharing v, overlapping / beside.
+        let e = [v, [1.5, 1.0, 0.0], [1.0, 1.5, 0.0]];
+        assert!(shared_vertex_intersect(&[0, 1, 2], a, &[0, 7, 8], e));
+        let f = [v, [-1.0, 1.0, 0.0], [-1.0, -1.0, 0.0]];
+        assert!(!shared_vertex_intersect(&[0, 1, 2], a, &[0, 7, 8], f));
+        // Folded onto the neighbour across edge v–(2,0,0) / beside it.
+        let g = [v, [2.0, 0.0, 0.0], [1.0, 0.5, 0.0]];
+        assert!(folded_onto(&[0, 1, 2], a, &[0, 1, 9], g));
+        let h = [v, [2.0, 0.0, 0.0], [1.0, -0.5, 0.0]];
+        assert!(!folded_onto(&[0, 1, 2], a, &[0, 1, 9], h));
     }
 
     #[test]

@@ -108,8 +108,12 @@ impl Default for SurfaceParams {
 impl SurfaceParams {
     /// Checks ranges.
     pub fn validate(&self) -> Result<(), SurfaceError> {
-        let bad = |field: &'static str, message: String| Err(SurfaceError::Param { field, message });
-        for (f, v) in [("inlet_y_mm", self.inlet_y_mm), ("outlet_y_mm", self.outlet_y_mm)] {
+        let bad =
+            |field: &'static str, message: String| Err(SurfaceError::Param { field, message });
+        for (f, v) in [
+            ("inlet_y_mm", self.inlet_y_mm),
+            ("outlet_y_mm", self.outlet_y_mm),
+        ] {
             if let Some(v) = v
                 && !v.is_finite()
             {
@@ -126,20 +130,34 @@ impl SurfaceParams {
         }
         if !(self.taubin_lambda.is_finite() && self.taubin_lambda > 0.0 && self.taubin_lambda < 1.0)
         {
-            return bad("taubin_lambda", format!("{} must be in (0, 1)", self.taubin_lambda));
+            return bad(
+                "taubin_lambda",
+                format!("{} must be in (0, 1)", self.taubin_lambda),
+            );
         }
-        if !(self.taubin_mu.is_finite() && self.taubin_mu < -self.taubin_lambda && self.taubin_mu > -1.0)
+        if !(self.taubin_mu.is_finite()
+            && self.taubin_mu < -self.taubin_lambda
+            && self.taubin_mu > -1.0)
         {
             return bad(
                 "taubin_mu",
-                format!("{} must be in (−1, −λ) = (−1, {})", self.taubin_mu, -self.taubin_lambda),
+                format!(
+                    "{} must be in (−1, −λ) = (−1, {})",
+                    self.taubin_mu, -self.taubin_lambda
+                ),
             );
         }
         if self.taubin_iterations > 1000 {
-            return bad("taubin_iterations", format!("{} must be ≤ 1000", self.taubin_iterations));
+            return bad(
+                "taubin_iterations",
+                format!("{} must be ≤ 1000", self.taubin_iterations),
+            );
         }
         if !(self.max_volume_change.is_finite() && self.max_volume_change >= 0.0) {
-            return bad("max_volume_change", format!("{} must be ≥ 0", self.max_volume_change));
+            return bad(
+                "max_volume_change",
+                format!("{} must be ≥ 0", self.max_volume_change),
+            );
         }
         if !(self.min_component_fraction.is_finite()
             && (0.0..1.0).contains(&self.min_component_fraction))
@@ -153,7 +171,10 @@ impl SurfaceParams {
             return bad("field_step", format!("{} must be 1 … 8", self.field_step));
         }
         if !(self.distance_clamp_mm.is_finite() && self.distance_clamp_mm > 0.0) {
-            return bad("distance_clamp_mm", format!("{} must be > 0", self.distance_clamp_mm));
+            return bad(
+                "distance_clamp_mm",
+                format!("{} must be > 0", self.distance_clamp_mm),
+            );
         }
         Ok(())
     }
@@ -252,7 +273,12 @@ pub enum Patch {
 
 impl Patch {
     /// All patches in file order.
-    pub const ALL: [Patch; 4] = [Patch::Wall, Patch::InletRight, Patch::InletLeft, Patch::Outlet];
+    pub const ALL: [Patch; 4] = [
+        Patch::Wall,
+        Patch::InletRight,
+        Patch::InletLeft,
+        Patch::Outlet,
+    ];
     /// The patch's name in every file (`wall`, `inlet_right`, …).
     pub fn name(self) -> &'static str {
         match self {
@@ -359,7 +385,10 @@ impl CfdSurface {
 }
 
 /// The cut slices (inlet, outlet) the parameters select.
-pub fn cut_slices(stack: &SliceStack, params: &SurfaceParams) -> Result<(usize, usize), SurfaceError> {
+pub fn cut_slices(
+    stack: &SliceStack,
+    params: &SurfaceParams,
+) -> Result<(usize, usize), SurfaceError> {
     let n = stack.len();
     let first = stack.y_mm(0);
     let last = stack.y_mm(n.saturating_sub(1));
@@ -460,7 +489,14 @@ pub fn planarity(points: &[[f64; 3]]) -> f64 {
     let normal = e.eigenvectors.column(k).into_owned();
     points
         .iter()
-        .map(|p| (normal.dot(&nalgebra::Vector3::new(p[0] - c[0], p[1] - c[1], p[2] - c[2]))).abs())
+        .map(|p| {
+            (normal.dot(&nalgebra::Vector3::new(
+                p[0] - c[0],
+                p[1] - c[1],
+                p[2] - c[2],
+            )))
+            .abs()
+        })
         .fold(0.0, f64::max)
 }
 
@@ -484,7 +520,9 @@ pub fn surface_from_stack(
         });
     }
     if stack.is_empty() || stack.classes.iter().all(|&c| c == 0) {
-        return Err(SurfaceError::EmptyStack { slices: stack.len() });
+        return Err(SurfaceError::EmptyStack {
+            slices: stack.len(),
+        });
     }
     let k = ams_choana_mm / crate::align::transform::NORMALISED_AMS_CHOANA_MM;
     let (i_in, i_out) = cut_slices(stack, params)?;
@@ -512,9 +550,7 @@ pub fn surface_from_stack(
     // Field and iso-surface on the slab between the cut planes, true size.
     let full = field::signed_distance(stack, i_in, i_out, k, params.distance_clamp_mm);
     let step = params.field_step;
-    let values = full
-        .slice(ndarray::s![..;step, .., ..;step])
-        .to_owned();
+    let values = full.slice(ndarray::s![..;step, .., ..;step]).to_owned();
     drop(full);
     let p = stack.pixel_mm * k * step as f64;
     let s = stack.spacing_mm * k;
@@ -529,7 +565,10 @@ pub fn surface_from_stack(
     })?;
     let raw = marching::iso_surface_padded(&values, &g, 0.0, [0.5, 0.0, 0.5])?;
     let y_in = origin[1];
-    let y_out = g.index_to_world(nalgebra::Vector3::new(0.0, (i_out - i_in) as f64, 0.0)).mm.y;
+    let y_out = g
+        .index_to_world(nalgebra::Vector3::new(0.0, (i_out - i_in) as f64, 0.0))
+        .mm
+        .y;
 
     // Components: keep the large ones, refuse several.
     let (comp, ncomp) = check::components(raw.vertices().len(), raw.faces());
@@ -550,14 +589,24 @@ pub fn surface_from_stack(
         .iter()
         .map(|v| v.abs() >= params.min_component_fraction * largest)
         .collect();
-    let kept: Vec<f64> = vols.iter().zip(&keep).filter(|(_, k)| **k).map(|(v, _)| *v).collect();
+    let kept: Vec<f64> = vols
+        .iter()
+        .zip(&keep)
+        .filter(|(_, k)| **k)
+        .map(|(v, _)| *v)
+        .collect();
     if kept.len() > 1 {
         return Err(SurfaceError::Disconnected {
             volumes_mm3: kept.iter().map(|v| v.abs()).collect(),
             fraction: params.min_component_fraction,
         });
     }
-    let removed: Vec<f64> = vols.iter().zip(&keep).filter(|(_, k)| !**k).map(|(v, _)| v.abs()).collect();
+    let removed: Vec<f64> = vols
+        .iter()
+        .zip(&keep)
+        .filter(|(_, k)| !**k)
+        .map(|(v, _)| v.abs())
+        .collect();
     let faces: Vec<[u32; 3]> = raw
         .faces()
         .iter()
@@ -649,7 +698,9 @@ pub fn surface_from_stack(
         .iter()
         .map(|t| if on(t, 1) { Patch::Outlet } else { Patch::Wall })
         .collect();
-    let inlet_faces: Vec<usize> = (0..mesh.faces().len()).filter(|&f| on(&mesh.faces()[f], 0)).collect();
+    let inlet_faces: Vec<usize> = (0..mesh.faces().len())
+        .filter(|&f| on(&mesh.faces()[f], 0))
+        .collect();
     {
         let sub: Vec<[u32; 3]> = inlet_faces.iter().map(|&f| mesh.faces()[f]).collect();
         let (cc, ncc) = check::components(mesh.vertices().len(), &sub);
@@ -660,7 +711,9 @@ pub fn surface_from_stack(
             let c = t
                 .map(|i| mesh.vertices()[i as usize])
                 .iter()
-                .fold([0.0; 3], |a, v| [a[0] + v[0] / 3.0, a[1] + v[1] / 3.0, a[2] + v[2] / 3.0]);
+                .fold([0.0; 3], |a, v| {
+                    [a[0] + v[0] / 3.0, a[1] + v[1] / 3.0, a[2] + v[2] / 3.0]
+                });
             let ix = ((c[0] / k - stack.origin_mm[0]) / stack.pixel_mm).round();
             let iz = ((c[2] / k - stack.origin_mm[2]) / stack.pixel_mm).round();
             let e = &mut votes[cc[j]];
@@ -680,7 +733,11 @@ pub fn surface_from_stack(
         for (j, &f) in inlet_faces.iter().enumerate() {
             let (r, l, sx) = votes[cc[j]];
             let right = if r != l { r > l } else { sx <= 0.0 };
-            patches[f] = if right { Patch::InletRight } else { Patch::InletLeft };
+            patches[f] = if right {
+                Patch::InletRight
+            } else {
+                Patch::InletLeft
+            };
         }
     }
 
@@ -706,7 +763,11 @@ pub fn surface_from_stack(
             .filter(|(_, p)| **p == patch)
             .map(|(f, _)| *f)
             .collect();
-        let mut pts: Vec<[f64; 3]> = fs.iter().flatten().map(|&i| mesh.vertices()[i as usize]).collect();
+        let mut pts: Vec<[f64; 3]> = fs
+            .iter()
+            .flatten()
+            .map(|&i| mesh.vertices()[i as usize])
+            .collect();
         pts.sort_by(|a, b| a.partial_cmp(b).unwrap_or(std::cmp::Ordering::Equal));
         pts.dedup();
         caps.push(CapReport {
@@ -755,10 +816,15 @@ pub fn surface_from_stack(
         ));
     }
     if !topology.consistently_oriented {
-        defects.push(format!("{} inconsistently oriented edges", topology.inconsistent_edges));
+        defects.push(format!(
+            "{} inconsistently oriented edges",
+            topology.inconsistent_edges
+        ));
     }
     if volume <= 0.0 {
-        defects.push(format!("normals point inwards (signed volume {volume:.1} mm³)"));
+        defects.push(format!(
+            "normals point inwards (signed volume {volume:.1} mm³)"
+        ));
     }
     if components != 1 {
         defects.push(format!("{components} connected components"));

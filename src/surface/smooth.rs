@@ -56,7 +56,8 @@ pub fn signed_volume(vertices: &[[f64; 3]], faces: &[[u32; 3]]) -> f64 {
             let v = vertices[i as usize];
             [v[0] - c[0], v[1] - c[1], v[2] - c[2]]
         });
-        six += a[0] * (b[1] * d[2] - b[2] * d[1]) + a[1] * (b[2] * d[0] - b[0] * d[2])
+        six += a[0] * (b[1] * d[2] - b[2] * d[1])
+            + a[1] * (b[2] * d[0] - b[0] * d[2])
             + a[2] * (b[0] * d[1] - b[1] * d[0]);
     }
     six / 6.0
@@ -141,8 +142,8 @@ mod tests {
         let n = (2.0 * r) as usize + 5;
         let c = n as f64 / 2.0;
         let vol = Array3::from_shape_fn((n, n, n), |(i, j, k)| {
-            let d = ((i as f64 - c).powi(2) + (j as f64 - c).powi(2) + (k as f64 - c).powi(2))
-                .sqrt();
+            let d =
+                ((i as f64 - c).powi(2) + (j as f64 - c).powi(2) + (k as f64 - c).powi(2)).sqrt();
             if d <= r { 1.0 } else { 0.0 }
         });
         let m = iso_surface(&vol, &g, 0.5).unwrap();
@@ -160,20 +161,35 @@ mod tests {
         let taubin_change = (r.volume_after_mm3 / r.volume_before_mm3 - 1.0).abs();
         let laplace_change = (rl.volume_after_mm3 / rl.volume_before_mm3 - 1.0).abs();
         assert_eq!(r.iterations, 20);
-        assert!(taubin_change < 0.02, "Taubin changed the volume by {taubin_change}");
-        assert!(laplace_change > 0.05, "Laplacian only shrank by {laplace_change}");
+        assert!(
+            taubin_change < 0.02,
+            "Taubin changed the volume by {taubin_change}"
+        );
+        assert!(
+            laplace_change > 0.05,
+            "Laplacian only shrank by {laplace_change}"
+        );
         // Smoothing makes the staircase rounder: the spread of vertex radii falls.
         let spread = |v: &[[f64; 3]]| {
-            let c = v.iter().fold([0.0; 3], |a, p| [a[0] + p[0], a[1] + p[1], a[2] + p[2]])
+            let c = v
+                .iter()
+                .fold([0.0; 3], |a, p| [a[0] + p[0], a[1] + p[1], a[2] + p[2]])
                 .map(|s| s / v.len() as f64);
             let r: Vec<f64> = v
                 .iter()
-                .map(|p| ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) + (p[2] - c[2]).powi(2)).sqrt())
+                .map(|p| {
+                    ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) + (p[2] - c[2]).powi(2)).sqrt()
+                })
                 .collect();
             let m = r.iter().sum::<f64>() / r.len() as f64;
             (r.iter().map(|x| (x - m).powi(2)).sum::<f64>() / r.len() as f64).sqrt()
         };
-        assert!(spread(&t) < 0.6 * spread(&v), "{} vs {}", spread(&t), spread(&v));
+        assert!(
+            spread(&t) < 0.6 * spread(&v),
+            "{} vs {}",
+            spread(&t),
+            spread(&v)
+        );
     }
 
     #[test]
@@ -192,7 +208,16 @@ mod tests {
             .iter()
             .map(|p| if p[1] < ymid { [p[0], ymid, p[2]] } else { *p })
             .collect();
-        let r = taubin(&mut h, &f, &held, &[ymid, 1e9], 0.5, -0.53, 5, f64::INFINITY);
+        let r = taubin(
+            &mut h,
+            &f,
+            &held,
+            &[ymid, 1e9],
+            0.5,
+            -0.53,
+            5,
+            f64::INFINITY,
+        );
         assert_eq!(r.iterations, 5);
         for (p, k) in h.iter().zip(&held) {
             if k.is_some() {

@@ -552,10 +552,26 @@ pub fn encode_parts(
         let bytes = |v: &[[f32; 3]]| -> Vec<u8> {
             v.iter().flatten().flat_map(|c| c.to_le_bytes()).collect()
         };
-        let idx: Vec<u8> = tris.iter().flatten().flat_map(|i| i.to_le_bytes()).collect();
-        let vp = root.push(view(&mut bin, &bytes(&pos), json::buffer::Target::ArrayBuffer));
-        let vn = root.push(view(&mut bin, &bytes(&nrm), json::buffer::Target::ArrayBuffer));
-        let vi = root.push(view(&mut bin, &idx, json::buffer::Target::ElementArrayBuffer));
+        let idx: Vec<u8> = tris
+            .iter()
+            .flatten()
+            .flat_map(|i| i.to_le_bytes())
+            .collect();
+        let vp = root.push(view(
+            &mut bin,
+            &bytes(&pos),
+            json::buffer::Target::ArrayBuffer,
+        ));
+        let vn = root.push(view(
+            &mut bin,
+            &bytes(&nrm),
+            json::buffer::Target::ArrayBuffer,
+        ));
+        let vi = root.push(view(
+            &mut bin,
+            &idx,
+            json::buffer::Target::ElementArrayBuffer,
+        ));
         use json::accessor::{ComponentType as C, Type as T};
         let ap = root.push(accessor(
             vp,

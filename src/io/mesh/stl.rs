@@ -192,7 +192,11 @@ fn unit_normal(p: [[f64; 3]; 3]) -> [f64; 3] {
 /// (1 for mm, 0.001 for metres).
 /// Numbers are written with a fixed number of decimals: 6 in mm
 /// (`scale` = 1, i.e. 1 nm), 9 in metres.
-pub fn encode_multisolid(vertices: &[[f64; 3]], parts: &[(&str, Vec<[u32; 3]>)], scale: f64) -> String {
+pub fn encode_multisolid(
+    vertices: &[[f64; 3]],
+    parts: &[(&str, Vec<[u32; 3]>)],
+    scale: f64,
+) -> String {
     use std::fmt::Write;
     let d = (6.0 - scale.log10()).round().clamp(0.0, 15.0) as usize;
     let v: Vec<[f64; 3]> = vertices.iter().map(|p| p.map(|c| c * scale)).collect();
