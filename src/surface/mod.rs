@@ -843,7 +843,7 @@ pub fn surface_from_stack(
     }
     for c in &caps {
         let d = c.area_mm2 / c.stack_area_mm2 - 1.0;
-        if !(d.abs() <= 0.05) {
+        if d.is_nan() || d.abs() > 0.05 {
             warnings.push(format!(
                 "{} cap area {:.2} mm² differs from the stack's cross-section {:.2} mm² by {:.1} %",
                 c.patch.name(),
