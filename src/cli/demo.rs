@@ -3,7 +3,8 @@
 //! Generates the default cohort (analyses/demo.toml, embedded) into a
 //! temporary folder and runs the stages built so far into `reports/demo/`:
 //! `run.json`, `tables/subjects.csv`, and the deformable-template average
-//! (stacks, tables, figures; see `pipeline::average`). Later stages extend
+//! (stacks, tables, figures; see `pipeline::average`), and the CFD surface
+//! of the average (`meshes/`, see `pipeline::export`). Later stages extend
 //! this command.
 
 use super::GlobalArgs;
@@ -67,7 +68,7 @@ pub fn run(global: &GlobalArgs, args: DemoArgs) -> anyhow::Result<()> {
     pb.finish_and_clear();
     record.params = serde_json::json!({
         "study": study.name,
-        "stages": ["phantom", "prep", "align", "slice", "skeleton", "template", "register", "average", "csa", "shape"],
+        "stages": ["phantom", "prep", "align", "slice", "skeleton", "template", "register", "average", "csa", "shape", "surface", "export"],
         "phantom": study.generator.params,
         "groups": groups,
         "template": study.template,
@@ -116,6 +117,26 @@ pub fn run(global: &GlobalArgs, args: DemoArgs) -> anyhow::Result<()> {
         out: args.out.clone(),
     };
     let csa = record.time("csa", || crate::pipeline::csa::run(&csa_study))?;
+    // The CFD surface of the average (meshes/).
+    let exported = record.time("export", || {
+        crate::pipeline::export::export(
+            &outcome.average,
+            outcome.mean_ams_choana_mm,
+            // Every second pixel in-plane: 0.43 M instead of 1.1 M triangles.
+            // At field_step 1 pymeshlab's self-intersection test flags 44
+            // faces of the phantom's flat septum (336 already on the
+            // unsmoothed surface) that our own test does not (unresolved).
+            &crate::surface::SurfaceParams {
+                field_step: 2,
+                ..Default::default()
+            },
+            &args.out,
+            &crate::pipeline::export::ExportOptions {
+                provenance: serde_json::json!({ "study": study.name, "stack": "stacks/average.nrrd" }),
+                ..Default::default()
+            },
+        )
+    })?;
     let tables = args.out.join("tables");
     subjects_table(&written).write(&tables)?;
     // Shape statistics of the registered control points (reads subjects.csv).
@@ -137,6 +158,7 @@ pub fn run(global: &GlobalArgs, args: DemoArgs) -> anyhow::Result<()> {
         eprintln!("{}", super::average::summary(&outcome, avg.register.lambda));
         eprintln!("{}", super::csa::summary(&csa));
         eprintln!("{}", crate::pipeline::shape::summary(&shape));
+        eprintln!("{}", crate::pipeline::export::summary(&exported));
         eprintln!("wrote {}", args.out.display());
     }
     Ok(())

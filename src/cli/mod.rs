@@ -4,6 +4,7 @@
 pub mod average;
 pub mod csa;
 pub mod demo;
+pub mod export;
 pub mod inspect;
 pub mod landmark_file;
 pub mod phantom;
@@ -94,6 +95,10 @@ pub enum Command {
     /// Cross-sectional area, wetted perimeter and hydraulic diameter per
     /// passage of every subject and of the average; population band; figures.
     Csa(csa::CsaArgs),
+    /// The CFD-ready surface of the study's average (or of one subject):
+    /// glTF, multi-solid and binary STL with inlet/outlet/wall patches, and
+    /// an OpenFOAM snappyHexMesh case.
+    Export(export::ExportArgs),
 }
 
 /// Runs a parsed command line.
@@ -109,5 +114,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Skeleton(a) => skeleton::run(&cli.global, a),
         Command::Average(a) => average::run(&cli.global, a),
         Command::Csa(a) => csa::run(&cli.global, a),
+        Command::Export(a) => export::run(&cli.global, a),
     }
 }

@@ -4,5 +4,6 @@
 
 pub mod average;
 pub mod csa;
+pub mod export;
 pub mod prepare;
 pub mod shape;
