@@ -425,19 +425,9 @@ pub fn label_passages(
     // inferior branch (the most negative minimum in the top–bottom
     // direction), applied to a meatus a congested turbinate has cut off from
     // the rest of the side. Other detached components go by nearness below.
-    for comp in detached_components(&graph, main) {
-        let low = |curves: &[usize]| {
-            curves
-                .iter()
-                .flat_map(|&c| graph.curves[c].pixels.iter())
-                .map(|&p| position(g, p)[1])
-                .fold(f64::INFINITY, f64::min)
-        };
-        let own = graph.curves[graph.nodes[main].curves[0]].component;
-        let attached: Vec<usize> = (0..graph.curves.len())
-            .filter(|&c| graph.curves[c].component == own)
-            .collect();
-        if low(&comp) < low(&attached) {
+    let (attached_low, detached) = components_by_lowest_z(&graph, g, main);
+    for (comp, low) in detached {
+        if low < attached_low {
             for &c in &comp {
                 curve_label[c] = Some(Passage::Inferior);
                 for &p in &graph.curves[c].pixels {
@@ -680,20 +670,34 @@ fn straightest_continuation(
     (labels.len() > 1).then_some(best?.1)
 }
 
-/// The skeleton components (as curve lists, ascending) other than the one
-/// holding node `main`.
-fn detached_components(graph: &SkeletonGraph, main: usize) -> Vec<Vec<usize>> {
+/// The lowest z (mm) of the skeleton component holding node `main`, and
+/// every other component as its curves (ascending) with its lowest z.
+fn components_by_lowest_z(
+    graph: &SkeletonGraph,
+    g: &Geometry2,
+    main: usize,
+) -> (f64, Vec<(Vec<usize>, f64)>) {
     let own = graph.nodes[main]
         .curves
         .first()
         .map(|&c| graph.curves[c].component);
-    let mut by: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
+    let mut by: std::collections::BTreeMap<usize, (Vec<usize>, f64)> = Default::default();
     for (c, curve) in graph.curves.iter().enumerate() {
-        if Some(curve.component) != own {
-            by.entry(curve.component).or_default().push(c);
-        }
+        let low = curve
+            .pixels
+            .iter()
+            .map(|&p| position(g, p)[1])
+            .fold(f64::INFINITY, f64::min);
+        let e = by
+            .entry(curve.component)
+            .or_insert((Vec::new(), f64::INFINITY));
+        e.0.push(c);
+        e.1 = e.1.min(low);
     }
-    by.into_values().collect()
+    let attached_low = own
+        .and_then(|o| by.remove(&o))
+        .map_or(f64::INFINITY, |e| e.1);
+    (attached_low, by.into_values().collect())
 }
 
 /// Largest distance (mm) from node `n`'s pixel to a pixel of the arm through
