@@ -14,11 +14,34 @@ use std::collections::BTreeMap;
 
 #[test]
 fn per_passage_csa_matches_the_ground_truth_within_ten_percent() {
-    let tmp = tempfile::tempdir().unwrap();
-    let dir = tmp.path().to_path_buf();
     let groups = GroupSpec::parse_list("A:3,B:3").unwrap();
     let specs = cohort::plan(None, &groups, &PhantomParams::default()).unwrap();
-    let written = cohort::generate_and_write(&dir.as_path().join("in"), &specs, 8, &|| {}).unwrap();
+    check(&specs, 8);
+}
+
+/// Subjects of the demo cohort (analyses/demo.toml: groups A:10 and
+/// B:10 with 3 mm more septal deviation, seed 2016) whose skeletons have
+/// loops: S015's left inferior meatus runs around a detached inferior
+/// turbinate and its middle meatus rejoins the septal passage below a
+/// cluster of small curves (the loop's junction once won the main branch
+/// point, and the middle label once leaked past the loop: +34 % middle).
+#[test]
+fn demo_subjects_with_skeleton_loops_match_the_ground_truth() {
+    let groups = GroupSpec::parse_list("A:10,B:10:septal_deviation_mm=+3").unwrap();
+    let specs = cohort::plan(None, &groups, &PhantomParams::default()).unwrap();
+    let picked: Vec<_> = specs
+        .into_iter()
+        .filter(|s| ["S004", "S015", "S019"].contains(&s.id.as_str()))
+        .collect();
+    assert_eq!(picked.len(), 3);
+    check(&picked, 2016);
+}
+
+fn check(specs: &[cohort::SubjectSpec], seed: u64) {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().to_path_buf();
+    let written =
+        cohort::generate_and_write(&dir.as_path().join("in"), specs, seed, &|| {}).unwrap();
     let study = AverageStudy {
         subjects: written
             .iter()
@@ -67,8 +90,8 @@ fn per_passage_csa_matches_the_ground_truth_within_ten_percent() {
         std::mem::forget(tmp);
     }
     assert!(o.failed.is_empty(), "{:?}", o.failed);
-    assert_eq!(o.measured, 6);
-    assert_eq!(o.truth.len(), 6 * 2 * 4);
+    assert_eq!(o.measured, specs.len());
+    assert_eq!(o.truth.len(), specs.len() * 2 * 4);
     let mut worst = 0.0f64;
     for t in o
         .truth
@@ -105,6 +128,7 @@ fn per_passage_csa_matches_the_ground_truth_within_ten_percent() {
     );
     let mut sums: BTreeMap<(String, String, String), (i64, i64)> = BTreeMap::new();
     let mut rows = 0;
+    let mut wall_free = 0;
     for r in rdr.records() {
         let r = r.unwrap();
         rows += 1;
@@ -119,11 +143,23 @@ fn per_passage_csa_matches_the_ground_truth_within_ten_percent() {
         }
         let a: f64 = r[4].parse().unwrap();
         let p: f64 = r[5].parse().unwrap();
-        assert!(a > 0.0 && p > 0.0, "{r:?}");
+        assert!(a > 0.0 && p >= 0.0, "{r:?}");
+        if p == 0.0 {
+            // A region of one passage enclosed by others touches no wall:
+            // no hydraulic diameter. Rare (labelling at the choana's
+            // oblique last slice), never silent.
+            assert!(r[6].is_empty(), "{r:?}");
+            wall_free += 1;
+            continue;
+        }
         let dh: f64 = r[6].parse().unwrap();
         assert!((dh - 4.0 * a / p).abs() < 1e-9 * dh.max(1.0));
     }
     assert!(rows > 1000);
+    assert!(
+        wall_free * 500 < rows,
+        "{wall_free} of {rows} rows without wall"
+    );
     assert!(
         sums.values().all(|(p, t)| p == t),
         "passages do not add up to the total"

@@ -402,3 +402,40 @@ fn the_passage_above_a_rejoining_middle_meatus_is_superior() {
     eprintln!("{}", render(&r.passage, Some(&r.skeleton)));
     assert_matches_drawing(&chars, &r.passage, "rejoining middle meatus");
 }
+
+/// An inferior meatus that runs around a detached inferior turbinate (a
+/// skeleton loop: septal channel down to the floor, the floor lateral, the
+/// lateral wall up and back medially to the septal channel) is labelled as
+/// one passage, and the short middle meatus above it keeps its label. (The
+/// rule that passes over a junction whose lowest branch loops back is
+/// exercised on the demo cohort's S015 in tests/csa_phantom.rs; this
+/// drawing is labelled right with or without it.)
+#[test]
+fn an_inferior_meatus_around_a_detached_turbinate_is_one_passage() {
+    let mut rows: Vec<String> = Vec::new();
+    for _ in 0..12 {
+        rows.push(".........................SSSS......".into());
+    }
+    rows.push(".........................++++......".into());
+    for _ in 0..2 {
+        rows.push("..............MMMMMMMMMM+++++......".into());
+    }
+    rows.push(".........................++++......".into());
+    for _ in 0..3 {
+        rows.push(".........................IIII......".into());
+    }
+    for _ in 0..3 {
+        rows.push("....IIIIIIIIIIIIIIIIIIII+++++......".into());
+    }
+    for _ in 0..10 {
+        rows.push("....III..................IIII......".into());
+    }
+    for _ in 0..3 {
+        rows.push("....IIIIIIIIIIIIIIIIIIIIIIIII......".into());
+    }
+    rows.push("...................................".into());
+    let (mask, chars) = image(&rows, -34.5);
+    let r = label_passages(&mask, Side::Right, &SkeletonParams::default()).unwrap();
+    eprintln!("{}", render(&r.passage, Some(&r.skeleton)));
+    assert_matches_drawing(&chars, &r.passage, "inferior meatus loop");
+}

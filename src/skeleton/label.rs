@@ -23,7 +23,13 @@
 //!   the one whose *third-largest arm* is longest (an arm is all skeleton
 //!   reachable through one of its curves without passing the point): the
 //!   junction that is most genuinely three-way. Spur junctions have one short
-//!   arm and lose. Only junctions with three arms that reach farther from the
+//!   arm and lose. Curves of the point that lead into one skeleton loop share
+//!   that arm's length, so a junction on a loop around a detached turbinate
+//!   does not count the loop twice. A junction whose lowest branch loops
+//!   back into another of its three branches (the inferior meatus around an
+//!   inferior turbinate that is detached from the wall in this slice: both
+//!   curves are one passage) is passed over for the next best; the best is
+//!   used when every junction is such. Only junctions with three arms that reach farther from the
 //!   point than its distance to the airway wall plus
 //!   [`SkeletonParams::branch_min_excess_mm`] compete: a bulge of a single
 //!   passage leaves a spur that ends at the wall, and on real scans such
@@ -49,7 +55,14 @@
 //!   curves of different passages meet (a skeleton loop, e.g. a middle
 //!   meatus that rejoins the septal passage higher up) takes the label of
 //!   the curve it continues most straightly, rather than the junction
-//!   pixel's first label.
+//!   pixel's first label. Curves attached to the labelled skeleton are
+//!   labelled before detached ones, inferior before superior before middle,
+//!   so that where a middle and a superior path meet beyond a loop, the
+//!   passage beyond is superior (the passage above the middle meatus). A
+//!   curve *bridging* passages (both ends at labelled
+//!   curves of different passages: the closing side of a loop) is labelled
+//!   only after every other curve, so that the label of a loop's side
+//!   cannot leak past the loop into the passage beyond it.
 //! - **Middle / superior**: the middle branch is chosen among the two that are
 //!   not inferior; the remaining one is *superior* (the passage above the
 //!   middle meatus, paper Fig. 14, blue).
@@ -344,63 +357,31 @@ pub fn label_passages(
     if side == Side::Common || !mask.data.iter().any(|&b| b) {
         return all_common(None);
     }
-    let Some(main) = main_branch_point(&graph, mask, params.branch_min_excess_mm) else {
+    let candidates = branch_point_candidates(&graph, mask, params.branch_min_excess_mm);
+    let Some(&first) = candidates.first() else {
         return all_common(Some(LabelWarning::NoBranchPoint { side }));
     };
-    let centre = graph.nodes[main].pixel;
     let r = params.branch_cut_mm;
-
-    // The three branches: curves at the main point with the largest arms.
-    let mut incident: Vec<(usize, f64)> = graph.nodes[main]
-        .curves
+    // The best-scored candidate whose inferior branch does not loop back
+    // into another of its branches; the best-scored one if none qualifies.
+    let (main, incident, branches, inferior) = candidates
         .iter()
-        .map(|&c| (c, arm_length(&graph, main, c)))
-        .collect();
-    incident.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
-    let branches: Vec<Vec<[usize; 2]>> = incident[..3]
-        .iter()
-        .map(|&(c, _)| {
-            let all: Vec<[usize; 2]> = graph.curves[c]
-                .pixels
-                .iter()
-                .copied()
-                .filter(|p| !graph.nodes[main].pixels.contains(p))
-                .collect();
-            let cut: Vec<[usize; 2]> = all
-                .iter()
-                .copied()
-                .filter(|&p| pixel_distance_mm(g, p, centre) > r)
-                .collect();
-            if !cut.is_empty() {
-                cut
-            } else if !all.is_empty() {
-                all
-            } else {
-                graph.curves[c].pixels.clone()
-            }
+        .map(|&n| {
+            let (incident, branches) = three_branches(&graph, g, n, r);
+            let inferior = lowest_branch(g, &branches);
+            (n, incident, branches, inferior)
         })
-        .collect();
-    let extreme = |pixels: &[[usize; 2]], axis: usize, sign: f64| {
-        pixels
-            .iter()
-            .map(|&p| sign * position(g, p)[axis])
-            .fold(f64::INFINITY, f64::min)
-    };
-    let pick = |candidates: &[usize], axis: usize, sign: f64| {
-        *candidates
-            .iter()
-            .min_by(|&&a, &&b| {
-                extreme(&branches[a], axis, sign)
-                    .total_cmp(&extreme(&branches[b], axis, sign))
-                    .then(a.cmp(&b))
-            })
-            .expect("three branches")
-    };
-    let inferior = pick(&[0, 1, 2], 1, 1.0);
+        .find(|(n, incident, _, inferior)| !inferior_loops_back(&graph, *n, incident, *inferior))
+        .unwrap_or_else(|| {
+            let (incident, branches) = three_branches(&graph, g, first, r);
+            let inferior = lowest_branch(g, &branches);
+            (first, incident, branches, inferior)
+        });
+    let centre = graph.nodes[main].pixel;
     let rest: Vec<usize> = (0..3).filter(|&b| b != inferior).collect();
     // Right passage: most negative minimum x; left: most positive maximum x.
     let lateral_sign = if side == Side::Left { -1.0 } else { 1.0 };
-    let middle = pick(&rest, 0, lateral_sign);
+    let middle = pick_extreme(g, &branches, &rest, 0, lateral_sign);
     let superior = *rest.iter().find(|&&b| b != middle).expect("two remain");
 
     let mut skel_label: Array2<Option<Passage>> = Array2::from_elem(shape, None);
@@ -470,18 +451,43 @@ pub fn label_passages(
     };
     update(&mut best, &curve_label, &labelled);
     loop {
-        let next = (0..graph.curves.len())
+        let mut ready: Vec<usize> = (0..graph.curves.len())
             .filter(|&c| curve_label[c].is_none() && best[c].0.is_finite())
-            .min_by(|&a, &b| {
-                best[a]
-                    .0
-                    .total_cmp(&best[b].0)
-                    .then(best[a].1.cmp(&best[b].1))
-                    .then(a.cmp(&b))
-            });
-        let Some(c) = next else { break };
+            .collect();
+        // Curves attached to the labelled skeleton (an end within
+        // `join_mm`) go first, inferior before superior before middle: where
+        // a middle and a superior path meet at a junction beyond a loop, the
+        // passage beyond is the one above the middle meatus (paper Fig. 14).
+        // Then by distance.
+        let join = join_mm(g);
+        let rank = |l: Passage| match l {
+            Passage::Inferior => 0,
+            Passage::Superior => 1,
+            Passage::Middle => 2,
+            Passage::Common => 3,
+        };
+        let key = |c: usize| {
+            let attached = best[c].0 <= join;
+            (!attached, if attached { rank(best[c].1) } else { 0 })
+        };
+        ready.sort_by(|&a, &b| {
+            key(a)
+                .cmp(&key(b))
+                .then(best[a].0.total_cmp(&best[b].0))
+                .then(rank(best[a].1).cmp(&rank(best[b].1)))
+                .then(a.cmp(&b))
+        });
+        // Bridges between passages wait until every other curve is labelled.
+        let Some(c) = ready
+            .iter()
+            .copied()
+            .find(|&c| !is_bridge(&graph, g, c, &curve_label))
+            .or(ready.first().copied())
+        else {
+            break;
+        };
         let mut lab = best[c].1;
-        if best[c].0 <= join_mm(g) {
+        if best[c].0 <= join {
             if let Some(l) = straightest_continuation(&graph, g, c, &curve_label) {
                 lab = l;
             }
@@ -509,6 +515,97 @@ pub fn label_passages(
     })
 }
 
+/// The three branches of node `n`: its curves with the largest arms (in
+/// that order, as `(curve, arm length)`), and each one's pixels farther than
+/// `r` from the node — all its pixels off the node when none is that far.
+fn three_branches(
+    graph: &SkeletonGraph,
+    g: &Geometry2,
+    n: usize,
+    r: f64,
+) -> (Vec<(usize, f64)>, Vec<Vec<[usize; 2]>>) {
+    let centre = graph.nodes[n].pixel;
+    let mut incident: Vec<(usize, f64)> = graph.nodes[n]
+        .curves
+        .iter()
+        .map(|&c| (c, arm_length(graph, n, c)))
+        .collect();
+    incident.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+    incident.truncate(3);
+    let branches = incident
+        .iter()
+        .map(|&(c, _)| {
+            let all: Vec<[usize; 2]> = graph.curves[c]
+                .pixels
+                .iter()
+                .copied()
+                .filter(|p| !graph.nodes[n].pixels.contains(p))
+                .collect();
+            let cut: Vec<[usize; 2]> = all
+                .iter()
+                .copied()
+                .filter(|&p| pixel_distance_mm(g, p, centre) > r)
+                .collect();
+            if !cut.is_empty() {
+                cut
+            } else if !all.is_empty() {
+                all
+            } else {
+                graph.curves[c].pixels.clone()
+            }
+        })
+        .collect();
+    (incident, branches)
+}
+
+/// Among `candidates` (indices into `branches`), the branch whose smallest
+/// `sign · coordinate[axis]` is smallest (ties: lowest index): axis 1, sign
+/// +1 is the paper's "most negative minimum in the top–bottom direction".
+fn pick_extreme(
+    g: &Geometry2,
+    branches: &[Vec<[usize; 2]>],
+    candidates: &[usize],
+    axis: usize,
+    sign: f64,
+) -> usize {
+    let extreme = |pixels: &[[usize; 2]]| {
+        pixels
+            .iter()
+            .map(|&p| sign * position(g, p)[axis])
+            .fold(f64::INFINITY, f64::min)
+    };
+    *candidates
+        .iter()
+        .min_by(|&&a, &&b| {
+            extreme(&branches[a])
+                .total_cmp(&extreme(&branches[b]))
+                .then(a.cmp(&b))
+        })
+        .expect("three branches")
+}
+
+/// The inferior branch (index into `branches`): the lowest.
+fn lowest_branch(g: &Geometry2, branches: &[Vec<[usize; 2]>]) -> usize {
+    pick_extreme(g, branches, &[0, 1, 2], 1, 1.0)
+}
+
+/// Whether the inferior branch of node `n` leads into the same skeleton
+/// loop as another of its three branches: then the node is a junction of
+/// the inferior meatus around a detached inferior turbinate (both curves are
+/// one passage), not the point where the middle turbinate branches off.
+fn inferior_loops_back(
+    graph: &SkeletonGraph,
+    n: usize,
+    incident: &[(usize, f64)],
+    inferior: usize,
+) -> bool {
+    let arm = arm_curves(graph, n, incident[inferior].0);
+    incident
+        .iter()
+        .enumerate()
+        .any(|(b, &(c, _))| b != inferior && arm.contains(&c))
+}
+
 fn mirror_array<T: Clone>(a: &Array2<T>) -> Array2<T> {
     let n0 = a.dim().0;
     Array2::from_shape_fn(a.dim(), |(i, j)| a[[n0 - 1 - i, j]].clone())
@@ -529,16 +626,16 @@ fn mirror_image(mask: &Image<bool>) -> Image<bool> {
     }
 }
 
-/// The branch point whose third-largest arm is longest (ties: lowest index),
-/// among those with three *genuine* arms: arms that reach farther from the
-/// point than the distance from the point to the airway wall plus
-/// `min_excess_mm` (see [`SkeletonParams::branch_min_excess_mm`]).
-fn main_branch_point(
+/// Branch points with three *genuine* arms — arms that reach farther from
+/// the point than the distance from the point to the airway wall plus
+/// `min_excess_mm` (see [`SkeletonParams::branch_min_excess_mm`]) — best
+/// first: by the length of the third-largest arm (ties: lowest index).
+fn branch_point_candidates(
     graph: &SkeletonGraph,
     mask: &Image<bool>,
     min_excess_mm: f64,
-) -> Option<usize> {
-    let mut best: Option<(f64, usize)> = None;
+) -> Vec<usize> {
+    let mut scored: Vec<(f64, usize)> = Vec::new();
     for (n, node) in graph.nodes_of(NodeKind::Branch) {
         if node.curves.len() < 3 {
             continue;
@@ -554,12 +651,10 @@ fn main_branch_point(
             continue;
         }
         arms.sort_by(|a, b| b.total_cmp(a));
-        let score = arms[2];
-        if best.is_none_or(|(s, _)| score > s) {
-            best = Some((score, n));
-        }
+        scored.push((arms[2], n));
     }
-    best.map(|(_, n)| n)
+    scored.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    scored.into_iter().map(|(_, n)| n).collect()
 }
 
 /// Distance (mm) from pixel `p` to the nearest background pixel of `mask`
@@ -670,6 +765,42 @@ fn straightest_continuation(
     (labels.len() > 1).then_some(best?.1)
 }
 
+/// Whether both ends of curve `c` meet labelled curves (ends within
+/// [`join_mm`]) and the labels there are not all one passage: the curve
+/// bridges two passages (a skeleton loop closing, e.g. the lateral side of a
+/// middle meatus that rejoins the septal passage). Such a curve is labelled
+/// after all others, so that its label cannot leak past the loop into the
+/// curves beyond it.
+fn is_bridge(
+    graph: &SkeletonGraph,
+    g: &Geometry2,
+    c: usize,
+    curve_label: &[Option<Passage>],
+) -> bool {
+    let own = &graph.curves[c].pixels;
+    if graph.curves[c].start.is_none() {
+        return false;
+    }
+    let join = join_mm(g);
+    let at = |e: [usize; 2]| -> Vec<Passage> {
+        graph
+            .curves
+            .iter()
+            .enumerate()
+            .filter(|&(l, _)| l != c)
+            .filter_map(|(l, curve)| {
+                let lab = curve_label[l]?;
+                let px = &curve.pixels;
+                let near = pixel_distance_mm(g, px[0], e) <= join
+                    || pixel_distance_mm(g, px[px.len() - 1], e) <= join;
+                near.then_some(lab)
+            })
+            .collect()
+    };
+    let (a, b) = (at(own[0]), at(own[own.len() - 1]));
+    !a.is_empty() && !b.is_empty() && a.iter().chain(&b).any(|&l| l != a[0])
+}
+
 /// The lowest z (mm) of the skeleton component holding node `main`, and
 /// every other component as its curves (ascending) with its lowest z.
 fn components_by_lowest_z(
@@ -747,13 +878,24 @@ fn arm_curves(graph: &SkeletonGraph, n: usize, c: usize) -> Vec<usize> {
     out
 }
 
-/// Total length (mm) of the skeleton reachable from node `n` through curve
-/// `c` without passing `n` again.
+/// Length (mm) of the arm of node `n` through curve `c`: the total length of
+/// the skeleton reachable through `c` without passing `n` again, divided
+/// among the curves of `n` that reach the same skeleton. In a tree each
+/// curve has its own arm and the division changes nothing; at a junction on
+/// a skeleton loop (a meatus around a turbinate that is cut off from the
+/// wall in this slice) the two curves of the loop lead to one arm and share
+/// its length, so a loop's junction does not count its loop twice and lose
+/// the main branch point to it.
 fn arm_length(graph: &SkeletonGraph, n: usize, c: usize) -> f64 {
-    arm_curves(graph, n, c)
+    let arm = arm_curves(graph, n, c);
+    let length: f64 = arm.iter().map(|&d| graph.curves[d].length_mm).sum();
+    let sharing = graph.nodes[n]
+        .curves
         .iter()
-        .map(|&d| graph.curves[d].length_mm)
-        .sum()
+        .filter(|&&d| arm.contains(&d))
+        .count()
+        .max(1);
+    length / sharing as f64
 }
 
 #[derive(PartialEq)]
