@@ -515,6 +515,9 @@ pub fn label_passages(
     })
 }
 
+/// A branch's skeleton pixels.
+type Branch = Vec<[usize; 2]>;
+
 /// The three branches of node `n`: its curves with the largest arms (in
 /// that order, as `(curve, arm length)`), and each one's pixels farther than
 /// `r` from the node — all its pixels off the node when none is that far.
@@ -523,7 +526,7 @@ fn three_branches(
     g: &Geometry2,
     n: usize,
     r: f64,
-) -> (Vec<(usize, f64)>, Vec<Vec<[usize; 2]>>) {
+) -> (Vec<(usize, f64)>, Vec<Branch>) {
     let centre = graph.nodes[n].pixel;
     let mut incident: Vec<(usize, f64)> = graph.nodes[n]
         .curves
