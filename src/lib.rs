@@ -15,6 +15,7 @@ pub mod average;
 pub mod cli;
 pub mod csa;
 pub mod frame;
+pub mod headers;
 pub mod inspect;
 pub mod io;
 pub mod mesh;

@@ -23,6 +23,10 @@ pub struct DemoArgs {
     /// Output folder of the report.
     #[arg(long, default_value = "reports/demo")]
     pub out: PathBuf,
+    /// Also write a small committable snapshot of the report (CSV tables,
+    /// one file per figure, index.html) to this folder.
+    #[arg(long, value_name = "DIR")]
+    pub snapshot: Option<PathBuf>,
 }
 
 /// The parts of the demo study file the demo needs until the study-file
@@ -149,6 +153,10 @@ pub fn run(global: &GlobalArgs, args: DemoArgs) -> anyhow::Result<()> {
     })?;
     record.timings.extend(shape.timings.iter().cloned());
     record.write(&args.out.join("run.json"))?;
+    crate::report::index::write_index(&args.out)?;
+    if let Some(dir) = &args.snapshot {
+        crate::report::snapshot::write_snapshot(&args.out, dir, &Default::default())?;
+    }
     if !global.quiet {
         eprintln!(
             "demo: {} phantom subjects in {} groups",

@@ -5,6 +5,7 @@ pub mod average;
 pub mod csa;
 pub mod demo;
 pub mod export;
+pub mod fix_headers;
 pub mod inspect;
 pub mod landmark_file;
 pub mod phantom;
@@ -99,6 +100,10 @@ pub enum Command {
     /// glTF, multi-solid and binary STL with inlet/outlet/wall patches, and
     /// an OpenFOAM snappyHexMesh case.
     Export(export::ExportArgs),
+    /// Give label maps the geometry (spacing, direction, origin) of the CT
+    /// image of the same case; the voxels are kept. Reports only unless
+    /// --out DIR or --in-place.
+    FixHeaders(fix_headers::FixHeadersArgs),
 }
 
 /// Runs a parsed command line.
@@ -115,5 +120,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Average(a) => average::run(&cli.global, a),
         Command::Csa(a) => csa::run(&cli.global, a),
         Command::Export(a) => export::run(&cli.global, a),
+        Command::FixHeaders(a) => fix_headers::run(&cli.global, a),
     }
 }

@@ -10,8 +10,9 @@
 //! inspection and for the warping passes), `tables/overlap.csv`,
 //! `tables/registration.csv`, `tables/template_control_points.csv`,
 //! `tables/control_points.csv` (each subject's registered control points at
-//! the study's λ), `figures/overlap`, `figures/average_sheet`,
-//! `figures/frequency_sheet`.
+//! the study's λ), `figures/overlap`, `figures/features_matched`,
+//! `figures/average_sheet`, `figures/average_atlas` (the average's
+//! sections beside the frequency atlas), `figures/template_sheet`.
 
 use super::prepare::{Input, Prepared, prepare, read_stack, write_stack};
 use crate::average::run::{Pass, add_subject, register_all, stack_grid};
@@ -420,7 +421,7 @@ fn write_outputs(
     write_stack(&stacks.join("template.nrrd"), &tmpl, o.mean_ams_choana_mm)?;
     let freq = o.coverage.frequency(0.0);
     let fvol = crate::volume::Volume {
-        data: freq,
+        data: freq.clone(),
         geometry: avg.to_volume().geometry,
     };
     crate::io::nrrd::write(
@@ -488,6 +489,27 @@ fn write_outputs(
                 study.register.lambda
             ),
             columns: 8,
+        },
+    )?;
+    crate::report::plot::save_svg_png(
+        &figures.join("average_atlas"),
+        &crate::report::atlas_gallery::AtlasGallery {
+            average: avg,
+            frequency: &freq,
+            step: 5,
+            title: format!(
+                "Average geometry beside the frequency atlas of {} warped subjects, every 5th cross-section",
+                o.prepared.len()
+            ),
+            pairs_per_row: 4,
+            rule: if study.average.filter_sigma_mm > 0.0 {
+                format!(
+                    "average = (atlas smoothed by a Gaussian of σ = {} mm) ≥ {}",
+                    study.average.filter_sigma_mm, study.average.median_fraction
+                )
+            } else {
+                format!("average = atlas ≥ {}", study.average.median_fraction)
+            },
         },
     )?;
     crate::report::plot::save_svg_png(
