@@ -36,21 +36,26 @@ fn main() -> anyhow::Result<()> {
             d(a).total_cmp(&d(b))
         })
         .ok_or_else(|| anyhow::anyhow!("{}: no `total` rows", path.display()))?;
+    let num = |i: usize| {
+        row[i]
+            .parse::<f64>()
+            .map_or(row[i].clone(), |v| format!("{v:.1}"))
+    };
     println!(
         "total CSA ({} side) at y = {} mm: population p10 {} / median {} / p90 {} mm²; average {} mm²",
         row[side],
-        row[ym],
-        row[p10],
-        row[p50],
-        row[p90],
-        avg.map_or("?", |i| row[i].as_str())
+        num(ym),
+        num(p10),
+        num(p50),
+        num(p90),
+        avg.map_or("?".to_string(), num)
     );
     let stack = io::read_volume(dir.join("stacks/average.nrrd"), &ReadLimits::default())?;
     let voxels = stack
         .label_counts(256)
         .map_or(0, |c| c.values().sum::<u64>());
     println!(
-        "average stack: {:?} pixels × slices, {} airway pixels, {:.1} mL in the normalised frame",
+        "average stack: {:?} (x pixels, slices, z pixels), {} airway pixels, {:.1} mL in the normalised frame",
         stack.sizes(),
         voxels,
         voxels as f64 * stack.geometry().voxel_volume().0 / 1000.0

@@ -54,8 +54,7 @@ fn check_links(dir: &Path) -> (String, Vec<PathBuf>) {
     let mut files = Vec::new();
     for attr in ["href", "src"] {
         for v in attribute_values(&html, attr) {
-            if v.starts_with('#') {
-                let id = &v[1..];
+            if let Some(id) = v.strip_prefix('#') {
                 assert!(
                     html.contains(&format!("id=\"{id}\"")),
                     "anchor {v} has no target"
