@@ -39,7 +39,7 @@ const KNOWN_FIGURES: &[(&str, &str, &str)] = &[
     (
         "average",
         "features_matched",
-        "Histogram of the number of anatomical features (of 8: conchae and meatuses per side) matched per subject between its registration and its own labels (paper Table 1, Fig. 17).",
+        "Histogram of the number of anatomical features (of 8) per subject that the registered template matches in the subject's own passages (paper Table 1, Fig. 17); the tables below give them per region, side and feature.",
     ),
     (
         "csa",
@@ -54,7 +54,7 @@ const KNOWN_FIGURES: &[(&str, &str, &str)] = &[
     (
         "csa",
         "csa_asymmetry",
-        "Left–right asymmetry of the cross-sectional area along the airway.",
+        "Left–right asymmetry (right − left) / (right + left) of the total cross-sectional area along the airway (dimensionless; positive = right side larger): individual subjects, population band and the average.",
     ),
     (
         "csa",
@@ -69,7 +69,7 @@ const KNOWN_FIGURES: &[(&str, &str, &str)] = &[
     (
         "shape",
         "pca_scatter",
-        "Principal component scores of the Procrustes shape coordinates (registered control points), PC1 against PC2, by group.",
+        "Principal component scores of the Procrustes shape coordinates (registered control points), PC1 against PC2, by group, with 95 % ellipses.",
     ),
     (
         "shape",
@@ -84,7 +84,7 @@ const KNOWN_FIGURES: &[(&str, &str, &str)] = &[
     (
         "shape",
         "tps_grid",
-        "Thin-plate-spline deformation grid from the mean shape to the shape at +2 SD along PC1.",
+        "Thin-plate-spline deformation grid between two mean shapes (named in the figure's title, e.g. group A mean → group B mean), first two principal axes of the 3-D configurations, Procrustes units.",
     ),
     (
         "shape",
