@@ -192,7 +192,12 @@ fn average_of_the_synthetic_cohort() {
     let (s, written) = study(dir.path(), 10, vec![1.0, 10.0]);
     let o = run(&s).unwrap();
     check(&o, &s, &written);
-    for f in ["overlap", "average_sheet", "average_atlas", "features_matched"] {
+    for f in [
+        "overlap",
+        "average_sheet",
+        "average_atlas",
+        "features_matched",
+    ] {
         assert!(s.out.join("figures").join(format!("{f}.png")).exists());
     }
     for t in [
