@@ -255,7 +255,9 @@ fn run(a: &Args) -> Result<Vec<Value>> {
         let (nx, _, nz) = sa.classes.dim();
         write_bool(
             &o("stack_P001.u8"),
-            masks.iter().flat_map(|m| m.t().iter().copied().collect::<Vec<_>>()),
+            masks
+                .iter()
+                .flat_map(|m| m.t().iter().copied().collect::<Vec<_>>()),
         );
         for method in [Method::Skimage, Method::ZhangSuen] {
             let (b, runs, s) = best(n, || {
@@ -267,7 +269,8 @@ fn run(a: &Args) -> Result<Vec<Value>> {
             let f = format!("stack_P001_thin_{}.u8", method.name());
             write_bool(
                 &o(&f),
-                s.iter().flat_map(|m| m.t().iter().copied().collect::<Vec<_>>()),
+                s.iter()
+                    .flat_map(|m| m.t().iter().copied().collect::<Vec<_>>()),
             );
             res.push(result(
                 &format!("thin_stack_{}", method.name()),
@@ -289,7 +292,7 @@ fn run(a: &Args) -> Result<Vec<Value>> {
             let (stack, ams) = read_stack_scaled(&a.average)?;
             let p = SurfaceParams::default();
             res.push(marching_bench(&stack, ams, &p, n, &o)?);
-            let (b, runs, s) = best(n.min(3), || surface_from_stack(&stack, ams, &p));
+            let (b, runs, s) = best(1, || surface_from_stack(&stack, ams, &p));
             let s = s?;
             res.push(result(
                 "surface_from_stack",

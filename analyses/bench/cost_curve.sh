@@ -6,10 +6,13 @@
 # (`cargo test --release --no-run`). THREADS (default: all cores) sets
 # RAYON_NUM_THREADS. Writes reports/bench/cost_curve.csv (one row per size and
 # command, appended as each run ends, with the 1-min load before the run) and
+# LAMBDAS (e.g. "10.0") replaces the default list of λ registered for the
+# overlap table (0.01, 0.1, 1, 10, 100: five registrations per slice) to cut
+# the cost (the final λ stays 10);
 # reports/bench/cost_curve.png (analyses/bench/cost_curve_plot.py).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-bin=$PWD/target/release/rhinomorph
+bin=${BIN:-$PWD/target/release/rhinomorph}
 work=$PWD/target/bench-cost
 out=reports/bench/cost_curve.csv
 mkdir -p "$work" reports/bench
@@ -30,6 +33,9 @@ for n in ${SIZES:-10 20 40 80}; do
     echo "[input]"
     echo "kind = \"labels\""
     echo "labels = [3, 4, 5]"
+    if [ -n "${LAMBDAS:-}" ]; then
+      printf '\n[register]\nlambda = 10.0\nlambdas = [%s]\n' "$LAMBDAS"
+    fi
     for f in "$c"/*_seg.nrrd; do
       printf '\n[[subjects]]\nfile = "%s"\n' "$f"
     done

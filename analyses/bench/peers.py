@@ -8,7 +8,7 @@ Usage (from anywhere; Python ≥ 3.10):
 What it does:
 1. sets up its own venv in target/.venv-bench (pip install numpy scipy edt
    scikit-image pycpd pynrrd matplotlib) and re-runs itself there;
-2. builds the bench binary (`cargo test --release --example bench_kernels --no-run`)
+2. builds the bench binary (`cargo build --release --example bench_kernels`)
    and runs it with a rayon pool of 1 and of 2 threads
    (examples/bench_kernels.rs); it writes every input and output array under
    target/bench-peers/ and prints its timings (best of --repeat) as JSON;
@@ -255,7 +255,7 @@ def main():
     ensure_venv()
     env = dict(os.environ, CARGO_PROFILE_RELEASE_INCREMENTAL="true", RUST_BACKTRACE="0")
     if not a.no_build:
-        subprocess.run(["cargo", "test", "--release", "--example", "bench_kernels", "--no-run"],
+        subprocess.run(["cargo", "build", "--release", "--example", "bench_kernels"],
                        cwd=ROOT, env=env, check=True)
     WORK.mkdir(parents=True, exist_ok=True)
     OUT.mkdir(parents=True, exist_ok=True)
