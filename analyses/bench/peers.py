@@ -355,7 +355,7 @@ def plot(rows, log):
     import matplotlib.pyplot as plt
     import numpy as np
 
-    labels = [f"{r['operation']}\n{r['peer'][:38]}" for r in rows]
+    labels = [f"{r['operation']} ({r['input'].split()[0]})\n{r['peer'][:38]}" for r in rows]
     y = np.arange(len(rows))
     fig, ax = plt.subplots(figsize=(10, 0.55 * len(rows) + 1.8))
     ax.barh(y - 0.2, [r["ratio_1t"] for r in rows], 0.4, label="1 thread (both sides)")
