@@ -60,6 +60,27 @@ pub struct RunRecord {
     pub subjects: Vec<SubjectStatus>,
     /// Threads rayon used.
     pub threads: usize,
+    /// Per stage of `run`: cache use and the summary line (empty for the
+    /// single-stage commands).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub stages: Vec<StageRecord>,
+}
+
+/// What one stage of `run` did.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct StageRecord {
+    /// Stage name.
+    pub stage: String,
+    /// Entries taken from the cache.
+    pub cached: usize,
+    /// Entries computed.
+    pub computed: usize,
+    /// Subjects (or, for a population stage, 1) that failed.
+    pub failed: usize,
+    /// Cache entries found corrupt (deleted and recomputed).
+    pub corrupt: usize,
+    /// The stage's summary line.
+    pub summary: String,
 }
 
 impl RunRecord {
@@ -75,6 +96,7 @@ impl RunRecord {
             timings: Vec::new(),
             subjects: Vec::new(),
             threads: rayon::current_num_threads(),
+            stages: Vec::new(),
         }
     }
 

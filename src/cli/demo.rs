@@ -1,17 +1,20 @@
 //! `rhinomorph demo`: the whole study on the built-in synthetic cohort.
 //!
 //! Generates the default cohort (analyses/demo.toml, embedded) into a
-//! temporary folder and runs the stages built so far into `reports/demo/`:
-//! `run.json`, `tables/subjects.csv`, and the deformable-template average
-//! (stacks, tables, figures; see `pipeline::average`), and the CFD surface
-//! of the average (`meshes/`, see `pipeline::export`). Later stages extend
-//! this command.
+//! temporary folder, then runs it through the same pipeline as
+//! `rhinomorph run` (`pipeline::run`: prepare → average → csa → export →
+//! shape, cached under `OUT/cache`) into `reports/demo/`. The phantoms'
+//! ground-truth passage labels replace the skeleton's for feature matching
+//! and CSA checks; the group and the generator's features are the
+//! covariates of `tables/subjects.csv`.
 
 use super::GlobalArgs;
 use crate::phantom::{GroupSpec, PhantomParams, cohort};
+use crate::study::{Covariate, InputKind, StageParams, Study, Subject};
 use anyhow::Context;
 use clap::Args;
 use serde::Deserialize;
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 /// The embedded demo study file.
@@ -38,6 +41,8 @@ struct DemoStudy {
     register: crate::register::RegisterParams,
     #[serde(default)]
     average: crate::average::AverageParams,
+    #[serde(default)]
+    surface: crate::surface::SurfaceParams,
 }
 
 #[derive(Debug, Deserialize)]
@@ -48,44 +53,24 @@ struct Generator {
     params: PhantomParams,
 }
 
-/// Runs `demo`: writes what the stages built so far can produce.
+/// Runs `demo`: the phantom cohort, then the run pipeline.
 pub fn run(global: &GlobalArgs, args: DemoArgs) -> anyhow::Result<()> {
-    let study: DemoStudy = toml::from_str(DEMO_STUDY).context("embedded analyses/demo.toml")?;
+    let demo: DemoStudy = toml::from_str(DEMO_STUDY).context("embedded analyses/demo.toml")?;
     anyhow::ensure!(
-        study.generator.kind == "phantom",
+        demo.generator.kind == "phantom",
         "embedded demo study: generator kind `{}` (expected `phantom`)",
-        study.generator.kind
+        demo.generator.kind
     );
-    let mut record = crate::runlog::RunRecord::new("demo");
-    record.seed = Some(study.seed);
-    let groups = GroupSpec::parse_list(&study.generator.groups)?;
-    let specs = cohort::plan(None, &groups, &study.generator.params)?;
+    let groups = GroupSpec::parse_list(&demo.generator.groups)?;
+    let specs = cohort::plan(None, &groups, &demo.generator.params)?;
     let tmp = tempfile::tempdir().context("creating a temporary folder for the cohort")?;
     let pb = super::phantom::progress(global, specs.len() as u64, "demo: phantom");
-    let written = record.time("phantom", || {
-        cohort::generate_and_write(tmp.path(), &specs, study.seed, &|| pb.inc(1))
-    })?;
+    let t = std::time::Instant::now();
+    let written = cohort::generate_and_write(tmp.path(), &specs, demo.seed, &|| pb.inc(1))?;
     pb.finish_and_clear();
-    record.params = serde_json::json!({
-        "study": study.name,
-        "stages": ["phantom", "prep", "align", "slice", "skeleton", "template", "register", "average", "csa", "shape", "surface", "export"],
-        "phantom": study.generator.params,
-        "groups": groups,
-        "template": study.template,
-        "register": study.register,
-        "average": study.average,
-    });
-    let avg = crate::pipeline::average::AverageStudy {
-        subjects: written
-            .iter()
-            .map(|w| (w.spec.id.clone(), w.seg_path.clone()))
-            .collect(),
-        input: crate::pipeline::prepare::Input::Labels(Default::default()),
-        slice: Default::default(),
-        skeleton: Default::default(),
-        template: study.template.clone(),
-        register: study.register.clone(),
-        average: study.average.clone(),
+    let phantom_seconds = t.elapsed().as_secs_f64();
+    let study = study_of(&demo, &written);
+    let opts = crate::pipeline::run::RunOptions {
         out: args.out.clone(),
         limits: global.limits(),
         truth_passages: written
@@ -98,99 +83,74 @@ pub fn run(global: &GlobalArgs, args: DemoArgs) -> anyhow::Result<()> {
                 )
             })
             .collect(),
+        command: "demo".into(),
+        extra_params: serde_json::json!({
+            "generator": "phantom",
+            "phantom": demo.generator.params,
+            "groups": groups,
+        }),
     };
-    let outcome = record.time("average", || crate::pipeline::average::run(&avg))?;
-    super::average::record(&mut record, &outcome);
-    let csa_study = crate::pipeline::csa::CsaStudy {
-        subjects: outcome
-            .prepared
-            .iter()
-            .map(|p| crate::pipeline::csa::CsaSubject {
-                id: p.id.clone(),
-                stack_path: p.stack_path.clone(),
-                truth_path: p.truth_path.clone(),
-            })
-            .collect(),
-        average: Some((&outcome.average, outcome.mean_ams_choana_mm)),
-        skeleton: Default::default(),
-        csa: Default::default(),
-        out: args.out.clone(),
-    };
-    let csa = record.time("csa", || crate::pipeline::csa::run(&csa_study))?;
-    // The CFD surface of the average (meshes/).
-    let exported = record.time("export", || {
-        crate::pipeline::export::export(
-            &outcome.average,
-            outcome.mean_ams_choana_mm,
-            // Every second pixel in-plane: 0.43 M instead of 1.1 M triangles.
-            // At field_step 1 pymeshlab's self-intersection test flags 44
-            // faces of the phantom's flat septum (336 already on the
-            // unsmoothed surface) that our own test does not (unresolved).
-            &crate::surface::SurfaceParams {
-                field_step: 2,
-                ..Default::default()
-            },
-            &args.out,
-            &crate::pipeline::export::ExportOptions {
-                provenance: serde_json::json!({ "study": study.name, "stack": "stacks/average.nrrd" }),
-                ..Default::default()
-            },
-        )
-    })?;
-    let tables = args.out.join("tables");
-    subjects_table(&written).write(&tables)?;
-    // Shape statistics of the registered control points (reads subjects.csv).
-    let shape = record.time("shape", || {
-        crate::pipeline::shape::run(
-            &args.out,
-            None,
-            &crate::pipeline::shape::ShapeStudyParams::default(),
-        )
-    })?;
-    record.timings.extend(shape.timings.iter().cloned());
-    record.write(&args.out.join("run.json"))?;
     if !global.quiet {
         eprintln!(
-            "demo: {} phantom subjects in {} groups",
+            "demo: {} phantom subjects in {} groups ({phantom_seconds:.1} s)",
             written.len(),
             groups.len(),
         );
-        eprintln!("{}", super::average::summary(&outcome, avg.register.lambda));
-        eprintln!("{}", super::csa::summary(&csa));
-        eprintln!("{}", crate::pipeline::shape::summary(&shape));
-        eprintln!("{}", crate::pipeline::export::summary(&exported));
+    }
+    let quiet = global.quiet;
+    crate::pipeline::run::run(&study, &opts, &|line| {
+        if !quiet {
+            eprintln!("{line}");
+        }
+    })?;
+    if !quiet {
         eprintln!("wrote {}", args.out.display());
     }
     Ok(())
 }
 
-/// `subjects.csv` of the output contract: subject, status, reason,
-/// ams_choana_mm, scale_factor, then the group and covariates.
-fn subjects_table(written: &[cohort::Written]) -> crate::report::table::Table {
-    let n = written.len();
-    let t = crate::report::table::Table::new("subjects")
-        .with(
-            "subject",
-            written
-                .iter()
-                .map(|w| w.spec.id.clone())
-                .collect::<Vec<_>>(),
-        )
-        .with("status", vec!["ok"; n])
-        .with("reason", vec![None::<String>; n])
-        .with(
-            "ams_choana_mm",
-            written
-                .iter()
-                .map(|w| w.truth.ams_choana_mm)
-                .collect::<Vec<_>>(),
-        )
-        .with(
-            "scale_factor",
-            written
-                .iter()
-                .map(|w| 60.0 / w.truth.ams_choana_mm)
-                .collect::<Vec<_>>(),
-        );
-    cohort::with_covariates(t, written, false)
+/// The demo's study: one subject per phantom, its group and generator
+/// features as covariates, the demo file's parameters.
+fn study_of(demo: &DemoStudy, written: &[cohort::Written]) -> Study {
+    let subjects = written
+        .iter()
+        .map(|w| {
+            let f = &w.truth.features;
+            let n = Covariate::Number;
+            let covariates: BTreeMap<String, Covariate> = [
+                ("group", Covariate::Text(w.spec.group.clone())),
+                ("septal_deviation_mm", n(f.septal_deviation_mm)),
+                ("nasal_cycle_asymmetry", n(f.nasal_cycle_asymmetry)),
+                ("passage_width_scale", n(f.passage_width_scale)),
+                ("conchae", n(f.conchae as f64)),
+                ("congestion", Covariate::Text(f.congestion.kind.clone())),
+                ("rotation_deg", n(w.truth.pose.angle_deg)),
+            ]
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v))
+            .collect();
+            Subject {
+                id: w.spec.id.clone(),
+                files: vec![w.seg_path.clone()],
+                landmarks: None,
+                covariates,
+            }
+        })
+        .collect();
+    Study {
+        name: demo.name.clone(),
+        seed: demo.seed,
+        source: None,
+        input: InputKind::Labels {
+            labels: Default::default(),
+        },
+        subjects,
+        params: StageParams {
+            template: demo.template.clone(),
+            register: demo.register.clone(),
+            average: demo.average.clone(),
+            surface: demo.surface.clone(),
+            ..Default::default()
+        },
+    }
 }

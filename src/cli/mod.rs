@@ -9,6 +9,7 @@ pub mod inspect;
 pub mod landmark_file;
 pub mod phantom;
 pub mod prep;
+pub mod run;
 pub mod shape;
 pub mod skeleton;
 
@@ -71,6 +72,10 @@ impl GlobalArgs {
 pub enum Command {
     /// Describe a volume or image file: sizes, geometry (LPS mm), type, labels.
     Inspect(inspect::InspectArgs),
+    /// Run every stage of a study (prepare → average → csa → export →
+    /// shape) for every subject, with a cache under OUT/cache, and write
+    /// the report layout (tables, figures, meshes, stacks, run.json).
+    Run(run::RunArgs),
     /// Run the whole study on the built-in synthetic cohort (no input files
     /// needed) and write the report to reports/demo/.
     Demo(demo::DemoArgs),
@@ -105,6 +110,7 @@ pub enum Command {
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Inspect(a) => inspect::run(&cli.global, a),
+        Command::Run(a) => run::run(&cli.global, a),
         Command::Demo(a) => demo::run(&cli.global, a),
         Command::Mask(a) => prep::run_mask(&cli.global, a),
         Command::Landmarks(a) => prep::run_landmarks(&cli.global, a),

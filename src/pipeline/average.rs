@@ -239,6 +239,21 @@ pub fn run(study: &AverageStudy) -> anyhow::Result<AverageOutcome> {
     let cache = study.out.join("stacks").join("subjects");
     std::fs::create_dir_all(&cache).with_context(|| format!("creating {}", cache.display()))?;
     let (prepared, failed) = prepare_all(study, &cache);
+    run_prepared(study, prepared, failed)
+}
+
+/// The study-level part of [`run`] on subjects already through the
+/// per-subject stages (`prepared`, with `failed` the ones that were not):
+/// `study.subjects` and `study.input` are not read again. Used by
+/// `pipeline::run`, which caches the per-subject stages.
+pub fn run_prepared(
+    study: &AverageStudy,
+    prepared: Vec<Prepared>,
+    failed: Vec<Failed>,
+) -> anyhow::Result<AverageOutcome> {
+    study.template.validate()?;
+    study.register.validate()?;
+    study.average.validate()?;
     for f in &failed {
         tracing::warn!("{}: left out of the average: {}", f.id, f.reason);
     }

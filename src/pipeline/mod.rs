@@ -3,7 +3,9 @@
 //! reading, caching and the output layout live here.
 
 pub mod average;
+pub mod cache;
 pub mod csa;
 pub mod export;
 pub mod prepare;
+pub mod run;
 pub mod shape;

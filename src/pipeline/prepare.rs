@@ -64,7 +64,7 @@ pub fn prepare(
     truth_passages: Option<&Path>,
 ) -> anyhow::Result<Prepared> {
     let vol = io::read_volume(path, limits)?;
-    let m = match input {
+    let (m, lm) = match input {
         Input::Labels(labels) => {
             let lv: Volume<i32> = vol.to_labels().with_context(|| {
                 format!(
@@ -77,18 +77,19 @@ pub fn prepare(
                 labels,
                 ..Default::default()
             };
-            mask::from_labels(&lv, &p).with_context(|| path.display().to_string())?
+            let m = mask::from_labels(&lv, &p).with_context(|| path.display().to_string())?;
+            let lm = landmarks::from_label_mask(&m).with_context(|| path.display().to_string())?;
+            (m, lm)
         }
-        Input::Ct { .. } => bail!(
-            "{}: CT subjects need CT landmarks, which the average does not read yet; \
-             give label maps",
-            path.display()
-        ),
+        Input::Ct { hu_threshold } => ct_mask(&vol, hu_threshold, path)?,
     };
-    let lm = landmarks::from_label_mask(&m).with_context(|| path.display().to_string())?;
     let a = Alignment::from_landmarks(&lm, crate::align::transform::NORMALISED_AMS_CHOANA_MM)
         .with_context(|| path.display().to_string())?;
-    let stack = crate::slice::slice(&m, &a, slice).with_context(|| path.display().to_string())?;
+    let mut stack =
+        crate::slice::slice(&m, &a, slice).with_context(|| path.display().to_string())?;
+    if matches!(input, Input::Ct { .. }) {
+        nasopharynx_behind_choana(&mut stack);
+    }
     let mut sk = skeletonise_stack(&stack, skeleton).with_context(|| path.display().to_string())?;
     let mut truth_path = None;
     if let Some(tp) = truth_passages {
@@ -117,6 +118,57 @@ pub fn prepare(
         stack_path,
         truth_path,
     })
+}
+
+/// The airway of a CT in HU (`mask::from_ct`: air below `hu_threshold`,
+/// outside air removed) split into right / left by the mid-sagittal plane,
+/// and its automatic CT landmarks (`align::ct::from_ct`: septum plane and
+/// choana from the air, AMS at the front tip of the palate bone).
+fn ct_mask(
+    vol: &AnyVolume,
+    hu_threshold: f64,
+    path: &Path,
+) -> anyhow::Result<(crate::prep::AirwayMask, crate::align::Landmarks)> {
+    let f = vol.to_f64();
+    let ct = Volume {
+        data: f.data.mapv(|v| v as f32),
+        geometry: f.geometry,
+    };
+    let p = MaskParams {
+        hu_threshold,
+        ..Default::default()
+    };
+    let (m, _) = mask::from_ct(&ct, &p).with_context(|| path.display().to_string())?;
+    let lm = crate::align::ct::from_ct(&ct, &m)
+        .with_context(|| format!("{}: automatic CT landmarks", path.display()))?;
+    let pl = &lm.midsagittal;
+    let sided = crate::align::air::split_by_plane(
+        &m,
+        nalgebra::Vector3::from(pl.point),
+        nalgebra::Vector3::from(pl.normal),
+    );
+    Ok((sided, lm))
+}
+
+/// CT stacks are sided by the mid-sagittal plane only; from the choana
+/// (y = 60 mm of the normalised frame) backwards every airway pixel is
+/// nasopharynx, as in a label map (NasalSeg label 5 starts at the choanae).
+fn nasopharynx_behind_choana(stack: &mut SliceStack) {
+    use crate::prep::AirwayClass;
+    for i in 0..stack.len() {
+        if stack.y_mm(i) >= crate::align::transform::NORMALISED_AMS_CHOANA_MM {
+            stack
+                .classes
+                .index_axis_mut(ndarray::Axis(1), i)
+                .mapv_inplace(|c| {
+                    if c != 0 {
+                        AirwayClass::Nasopharynx as u8
+                    } else {
+                        0
+                    }
+                });
+        }
+    }
 }
 
 /// Replaces the side and passage of every skeleton point by the truth code

@@ -112,7 +112,7 @@ pub fn label_stack(
 }
 
 /// One labelled skeleton point.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SkeletonPoint {
     /// `[x, z]`, mm of the normalised frame.
     pub xz: [f64; 2],
@@ -124,7 +124,7 @@ pub struct SkeletonPoint {
 
 /// The labelled skeleton of one slice: what registration, the template and
 /// feature matching read of a subject (compact: skeleton pixels only).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SliceSkeleton {
     /// Slice position, mm (normalised frame).
     pub y_mm: f64,

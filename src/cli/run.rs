@@ -1,0 +1,80 @@
+//! `rhinomorph run STUDY.toml` (or `run --inputs 'GLOB' --kind labels|ct
+//! --out DIR`): every stage of a study with a cache (see
+//! `pipeline::run`), one summary line per stage on stderr.
+
+use super::GlobalArgs;
+use crate::pipeline::run::{RunOptions, run as run_study};
+use crate::study::{QuickStudy, Study};
+use anyhow::Context;
+use clap::Args;
+use std::path::PathBuf;
+
+/// Arguments of `run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// The study file (analyses/NAME.toml); or give --inputs and --kind.
+    #[arg(required_unless_present = "inputs", conflicts_with_all = ["inputs", "kind", "labels"])]
+    pub study: Option<PathBuf>,
+    /// Quick form: a glob of the subjects' files, e.g. 'data/*_seg.nrrd'.
+    #[arg(long, requires = "kind", value_name = "GLOB")]
+    pub inputs: Option<String>,
+    /// Quick form: what the files hold (`labels` or `ct`).
+    #[arg(long, value_name = "labels|ct")]
+    pub kind: Option<String>,
+    /// Quick form: label values of the right cavity, left cavity and nasopharynx.
+    #[arg(long, value_name = "R,L,NP")]
+    pub labels: Option<String>,
+    /// Output folder (default `reports/<study name>`; the cache is DIR/cache).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Worker threads (default: one per core). Results do not depend on it.
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+}
+
+/// Runs `run`.
+pub fn run(global: &GlobalArgs, args: RunArgs) -> anyhow::Result<()> {
+    let study = match (&args.study, &args.inputs) {
+        (Some(f), _) => Study::from_file(f)?,
+        (None, Some(g)) => Study::quick(&QuickStudy {
+            inputs: g,
+            kind: args.kind.as_deref().unwrap_or("labels"),
+            labels: args.labels.as_deref(),
+            groups: None,
+            name: None,
+            seed: 0,
+        })?,
+        (None, None) => anyhow::bail!("give a study file or --inputs GLOB --kind labels|ct"),
+    };
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("reports").join(&study.name));
+    let opts = RunOptions {
+        out: out.clone(),
+        limits: global.limits(),
+        truth_passages: Default::default(),
+        command: "run".into(),
+        extra_params: serde_json::Value::Null,
+    };
+    let quiet = global.quiet;
+    let go = || {
+        run_study(&study, &opts, &|line| {
+            if !quiet {
+                eprintln!("{line}");
+            }
+        })
+    };
+    match args.threads {
+        Some(n) => rayon::ThreadPoolBuilder::new()
+            .num_threads(n.max(1))
+            .build()
+            .context("starting the worker threads")?
+            .install(go)?,
+        None => go()?,
+    };
+    if !quiet {
+        eprintln!("wrote {}", out.display());
+    }
+    Ok(())
+}

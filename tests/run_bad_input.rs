@@ -1,0 +1,125 @@
+//! `rhinomorph run` on bad input: a study whose subjects are all invalid
+//! is an error naming each subject and its reason; a subject that fails
+//! among good ones is marked in `subjects.csv`, left out of the average
+//! and counted in the summary.
+
+mod common;
+
+use std::path::Path;
+
+/// A tiny int16 label map (raw NRRD, LPS, 1 mm voxels) with `value` in a
+/// 2×2×2 cube in the middle of a 6³ grid (`value` 0: empty).
+fn write_labels(path: &Path, value: i16) {
+    let n = 6;
+    let mut data = vec![0i16; n * n * n];
+    for k in 2..4 {
+        for j in 2..4 {
+            for i in 2..4 {
+                data[i + n * (j + n * k)] = value;
+            }
+        }
+    }
+    let mut bytes = format!(
+        "NRRD0004\ntype: short\ndimension: 3\nspace: left-posterior-superior\nsizes: {n} {n} {n}\n\
+         space directions: (1,0,0) (0,1,0) (0,0,1)\nspace origin: (0,0,0)\nencoding: raw\nendian: little\n\n"
+    )
+    .into_bytes();
+    for v in data {
+        bytes.extend_from_slice(&v.to_le_bytes());
+    }
+    std::fs::write(path, bytes).unwrap();
+}
+
+#[test]
+fn all_invalid_subjects_is_an_error_naming_each_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    write_labels(&dir.path().join("EMPTY_seg.nrrd"), 0);
+    write_labels(&dir.path().join("OTHER_seg.nrrd"), 7);
+    write_labels(&dir.path().join("CUBE_seg.nrrd"), 3);
+    let study = dir.path().join("bad.toml");
+    std::fs::write(
+        &study,
+        "name = \"bad\"\n[input]\nkind = \"labels\"\n\
+         [[subjects]]\nfile = \"EMPTY_seg.nrrd\"\n\
+         [[subjects]]\nfile = \"OTHER_seg.nrrd\"\n\
+         [[subjects]]\nfile = \"CUBE_seg.nrrd\"\n",
+    )
+    .unwrap();
+    let o = common::bin()
+        .arg("run")
+        .arg(&study)
+        .arg("--out")
+        .arg(dir.path().join("out"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    println!("{err}");
+    assert!(!o.status.success());
+    assert!(err.contains("3 of 3 did not"), "{err}");
+    for id in ["EMPTY", "OTHER", "CUBE"] {
+        let line = err
+            .lines()
+            .find(|l| l.trim_start().starts_with(&format!("{id}: prepare: ")))
+            .unwrap_or_else(|| panic!("no reason for {id}:\n{err}"));
+        // A reason, not only the subject's name.
+        assert!(line.len() > id.len() + 20, "{line}");
+    }
+    // The failures were cached with their reasons: the rerun says the same
+    // and computes nothing.
+    let o2 = common::bin()
+        .arg("run")
+        .arg(&study)
+        .arg("--out")
+        .arg(dir.path().join("out"))
+        .output()
+        .unwrap();
+    let err2 = String::from_utf8_lossy(&o2.stderr);
+    assert!(!o2.status.success());
+    assert!(err2.contains("prepare: 3 subjects: 3 cached, 0 computed, 3 failed"), "{err2}");
+}
+
+#[test]
+fn a_failing_subject_is_marked_excluded_and_counted() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let st = common::bin()
+        .args(["-q", "phantom", "--n", "3", "--seed", "5", "--out"])
+        .arg(&data)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    write_labels(&data.join("Z999_seg.nrrd"), 0);
+    let out = dir.path().join("out");
+    let glob = format!("{}/*_seg.nrrd", data.display());
+    let o = common::bin()
+        .args(["run", "--inputs", &glob, "--kind", "labels", "--threads", "2", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    println!("{err}");
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("prepare: 4 subjects: 0 cached, 4 computed, 1 failed"), "{err}");
+    assert!(err.contains("average: computed; 3 subjects"), "{err}");
+    let mut r = csv::Reader::from_path(out.join("tables/subjects.csv")).unwrap();
+    let rows: Vec<csv::StringRecord> = r.records().map(|x| x.unwrap()).collect();
+    assert_eq!(rows.len(), 4);
+    let z = rows.iter().find(|x| &x[0] == "Z999").unwrap();
+    assert_eq!(&z[1], "failed");
+    assert!(z[2].starts_with("prepare: "), "{z:?}");
+    assert!(z[3].is_empty(), "no AMS–choana for a failed subject: {z:?}");
+    assert_eq!(rows.iter().filter(|x| &x[1] == "ok").count(), 3);
+    // Left out downstream: the average's registrations name only the 3.
+    let reg = std::fs::read_to_string(out.join("tables/registration.csv")).unwrap();
+    assert!(!reg.contains("Z999") && reg.contains("S001"));
+    let rj: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap();
+    assert_eq!(rj["threads"], 2);
+    let z = rj["subjects"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["subject"] == "Z999")
+        .unwrap();
+    assert_eq!(z["status"], "failed");
+}
