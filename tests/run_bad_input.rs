@@ -75,7 +75,10 @@ fn all_invalid_subjects_is_an_error_naming_each_reason() {
         .unwrap();
     let err2 = String::from_utf8_lossy(&o2.stderr);
     assert!(!o2.status.success());
-    assert!(err2.contains("prepare: 3 subjects: 3 cached, 0 computed, 3 failed"), "{err2}");
+    assert!(
+        err2.contains("prepare: 3 subjects: 3 cached, 0 computed, 3 failed"),
+        "{err2}"
+    );
 }
 
 #[test]
@@ -92,14 +95,26 @@ fn a_failing_subject_is_marked_excluded_and_counted() {
     let out = dir.path().join("out");
     let glob = format!("{}/*_seg.nrrd", data.display());
     let o = common::bin()
-        .args(["run", "--inputs", &glob, "--kind", "labels", "--threads", "2", "--out"])
+        .args([
+            "run",
+            "--inputs",
+            &glob,
+            "--kind",
+            "labels",
+            "--threads",
+            "2",
+            "--out",
+        ])
         .arg(&out)
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     println!("{err}");
     assert!(o.status.success(), "{err}");
-    assert!(err.contains("prepare: 4 subjects: 0 cached, 4 computed, 1 failed"), "{err}");
+    assert!(
+        err.contains("prepare: 4 subjects: 0 cached, 4 computed, 1 failed"),
+        "{err}"
+    );
     assert!(err.contains("average: computed; 3 subjects"), "{err}");
     let mut r = csv::Reader::from_path(out.join("tables/subjects.csv")).unwrap();
     let rows: Vec<csv::StringRecord> = r.records().map(|x| x.unwrap()).collect();

@@ -58,7 +58,10 @@ fn run_on_twelve_real_cases_then_rerun_cached_then_corrupt_cache() {
     let t = std::time::Instant::now();
     let cold = run(&study, &out);
     println!("cold run {:.1} s:\n{cold}", t.elapsed().as_secs_f64());
-    assert!(cold.contains("prepare: 12 subjects: 0 cached, 12 computed"), "{cold}");
+    assert!(
+        cold.contains("prepare: 12 subjects: 0 cached, 12 computed"),
+        "{cold}"
+    );
 
     // (a) Key numbers. Every subject ok, or failed with a reason.
     let subjects = csv_rows(&out.join("tables/subjects.csv"));
@@ -151,7 +154,10 @@ fn run_on_twelve_real_cases_then_rerun_cached_then_corrupt_cache() {
     let before = tables(&out);
     let warm = run(&study, &out);
     println!("warm run:\n{warm}");
-    assert!(warm.contains("prepare: 12 subjects: 12 cached, 0 computed"), "{warm}");
+    assert!(
+        warm.contains("prepare: 12 subjects: 12 cached, 0 computed"),
+        "{warm}"
+    );
     for s in ["average", "csa", "export", "shape"] {
         assert!(warm.contains(&format!("{s}: cached;")), "{s}: {warm}");
     }
@@ -192,10 +198,17 @@ fn run_on_twelve_real_cases_then_rerun_cached_then_corrupt_cache() {
         again.contains("prepare: 12 subjects: 11 cached, 1 computed, 0 failed, 1 corrupt"),
         "{again}"
     );
-    assert!(again.contains("average: computed (its cache entry was corrupt)"), "{again}");
+    assert!(
+        again.contains("average: computed (its cache entry was corrupt)"),
+        "{again}"
+    );
     assert!(again.contains("corrupt"), "{again}");
     // The recomputed subject and average give the same bytes again: the
     // downstream stages are cache hits and every table is as before.
     assert!(again.contains("csa: cached;"), "{again}");
-    assert_eq!(before, tables(&out), "tables differ after recomputing corrupt entries");
+    assert_eq!(
+        before,
+        tables(&out),
+        "tables differ after recomputing corrupt entries"
+    );
 }

@@ -121,8 +121,9 @@ impl Entry {
             if skip(&f.path) {
                 continue;
             }
-            let bytes = std::fs::read(self.dir.join(&f.path))
-                .with_context(|| format!("reading cache file {}", self.dir.join(&f.path).display()))?;
+            let bytes = std::fs::read(self.dir.join(&f.path)).with_context(|| {
+                format!("reading cache file {}", self.dir.join(&f.path).display())
+            })?;
             atomic::write_bytes(&dest.join(&f.path), &bytes)?;
         }
         Ok(())
@@ -226,9 +227,8 @@ impl Cache {
                 .with_context(|| format!("removing the old entry {}", dir.display()))?;
         }
         let tmp = tmp.keep();
-        std::fs::rename(&tmp, &dir).with_context(|| {
-            format!("renaming {} to {}", tmp.display(), dir.display())
-        })?;
+        std::fs::rename(&tmp, &dir)
+            .with_context(|| format!("renaming {} to {}", tmp.display(), dir.display()))?;
         Ok((value, Entry { dir, files }))
     }
 }
@@ -305,8 +305,14 @@ mod tests {
         let a = KeyBuilder::new("s").text("x", "ab").text("y", "c").finish();
         let b = KeyBuilder::new("s").text("x", "a").text("y", "bc").finish();
         assert_ne!(a, b);
-        assert_eq!(a, KeyBuilder::new("s").text("x", "ab").text("y", "c").finish());
-        assert_ne!(a, KeyBuilder::new("t").text("x", "ab").text("y", "c").finish());
+        assert_eq!(
+            a,
+            KeyBuilder::new("s").text("x", "ab").text("y", "c").finish()
+        );
+        assert_ne!(
+            a,
+            KeyBuilder::new("t").text("x", "ab").text("y", "c").finish()
+        );
         assert_eq!(a.len(), 64);
     }
 

@@ -177,15 +177,7 @@ pub fn run(study: &Study, opts: &RunOptions, report: &dyn Fn(&str)) -> anyhow::R
                 .json("slice", &p.slice)
                 .json("skeleton", &p.skeleton)
                 .finish();
-            let r = prepare_cached(
-                &cache,
-                &key,
-                &s.id,
-                &s.files[0],
-                input,
-                study,
-                opts,
-            );
+            let r = prepare_cached(&cache, &key, &s.id, &s.files[0], input, study, opts);
             pb.inc(1);
             (key, r)
         })
@@ -277,7 +269,9 @@ pub fn run(study: &Study, opts: &RunOptions, report: &dyn Fn(&str)) -> anyhow::R
         let bytes = std::fs::read(&pr.stack_path)
             .with_context(|| format!("reading {}", pr.stack_path.display()))?;
         crate::io::atomic::write_bytes(
-            &out.join("stacks").join("subjects").join(format!("{}.nrrd", pr.id)),
+            &out.join("stacks")
+                .join("subjects")
+                .join(format!("{}.nrrd", pr.id)),
             &bytes,
         )?;
     }
@@ -293,8 +287,26 @@ pub fn run(study: &Study, opts: &RunOptions, report: &dyn Fn(&str)) -> anyhow::R
         .json("template", &p.template)
         .json("register", &p.register)
         .json("average", &p.average)
+        .text(
+            "failed",
+            &rows
+                .iter()
+                .filter(|r| r.failure.is_some())
+                .map(|r| r.id.as_str())
+                .collect::<Vec<_>>()
+                .join(","),
+        )
         .finish();
     let used: Vec<Prepared> = prepared.iter().map(|(_, p)| p.clone()).collect();
+    let failed: Vec<super::average::Failed> = rows
+        .iter()
+        .filter_map(|r| {
+            r.failure.as_ref().map(|f| super::average::Failed {
+                id: r.id.clone(),
+                reason: f.clone(),
+            })
+        })
+        .collect();
     let (entry, s, secs) = population_stage(&cache, "average", &avg_key, |tmp| {
         let st = super::average::AverageStudy {
             subjects: Vec::new(),
@@ -305,10 +317,10 @@ pub fn run(study: &Study, opts: &RunOptions, report: &dyn Fn(&str)) -> anyhow::R
             register: p.register.clone(),
             average: p.average.clone(),
             out: tmp.to_path_buf(),
-            limits: opts.limits.clone(),
+            limits: opts.limits,
             truth_passages: Default::default(),
         };
-        let o = super::average::run_prepared(&st, used.clone(), Vec::new())?;
+        let o = super::average::run_prepared(&st, used.clone(), failed.clone())?;
         Ok(StageInfo {
             summary: crate::cli::average::summary(&o, p.register.lambda),
             warnings: o.warnings.clone(),
@@ -506,7 +518,11 @@ fn population_stage(
     };
     pb.finish_and_clear();
     let secs = t.elapsed().as_secs_f64();
-    let how = if rec.cached == 1 { "cached" } else { "computed" };
+    let how = if rec.cached == 1 {
+        "cached"
+    } else {
+        "computed"
+    };
     let corrupt = if rec.corrupt == 1 {
         " (its cache entry was corrupt)"
     } else {
@@ -514,7 +530,10 @@ fn population_stage(
     };
     match result {
         Ok((e, info)) => {
-            let body = info.summary.strip_prefix(&format!("{stage}: ")).unwrap_or(&info.summary);
+            let body = info
+                .summary
+                .strip_prefix(&format!("{stage}: "))
+                .unwrap_or(&info.summary);
             rec.summary = format!("{stage}: {how}{corrupt}; {body} ({secs:.1} s)");
             (Some((e, info)), rec, secs)
         }
@@ -606,9 +625,13 @@ fn prepare_cached(
                 // A failure of the subject's data: cached with its reason
                 // (the same bytes and parameters fail the same way).
                 for f in std::fs::read_dir(tmp)?.flatten() {
-                    let _ = std::fs::remove_dir_all(f.path()).or_else(|_| std::fs::remove_file(f.path()));
+                    let _ = std::fs::remove_dir_all(f.path())
+                        .or_else(|_| std::fs::remove_file(f.path()));
                 }
-                crate::io::atomic::write_bytes(&tmp.join("failure.txt"), format!("{e:#}").as_bytes())?;
+                crate::io::atomic::write_bytes(
+                    &tmp.join("failure.txt"),
+                    format!("{e:#}").as_bytes(),
+                )?;
             }
         }
         Ok(())
@@ -629,8 +652,8 @@ fn load_prepared(e: &Entry) -> anyhow::Result<Result<Prepared, String>> {
     if e.files.iter().any(|f| f.path == "failure.txt") {
         return Ok(Err(std::fs::read_to_string(e.path("failure.txt"))?));
     }
-    let meta: PreparedMeta = serde_json::from_slice(&std::fs::read(e.path("meta.json"))?)
-        .context("meta.json")?;
+    let meta: PreparedMeta =
+        serde_json::from_slice(&std::fs::read(e.path("meta.json"))?).context("meta.json")?;
     let skeleton = serde_json::from_slice(&std::fs::read(e.path("skeleton.json"))?)
         .context("skeleton.json")?;
     let truth = e.path("truth.nrrd");
@@ -651,7 +674,10 @@ fn load_prepared(e: &Entry) -> anyhow::Result<Result<Prepared, String>> {
 /// when every given value is a number, else text).
 fn subjects_table(rows: &[SubjectRow]) -> Table {
     let mut t = Table::new("subjects")
-        .with("subject", rows.iter().map(|r| r.id.clone()).collect::<Vec<_>>())
+        .with(
+            "subject",
+            rows.iter().map(|r| r.id.clone()).collect::<Vec<_>>(),
+        )
         .with(
             "status",
             rows.iter()
