@@ -93,18 +93,20 @@ fn a_failing_subject_is_marked_excluded_and_counted() {
     assert!(st.success());
     write_labels(&data.join("Z999_seg.nrrd"), 0);
     let out = dir.path().join("out");
-    let glob = format!("{}/*_seg.nrrd", data.display());
+    // One λ and a coarse surface keep this short.
+    let mut toml = String::from(
+        "name = \"mixed\"\nseed = 3\n[input]\nkind = \"labels\"\n\
+         [register]\nlambda = 10.0\nlambdas = [10.0]\n[surface]\nfield_step = 2\n",
+    );
+    for id in ["S001", "S002", "S003", "Z999"] {
+        toml += &format!("[[subjects]]\nfile = \"data/{id}_seg.nrrd\"\n");
+    }
+    let study = dir.path().join("mixed.toml");
+    std::fs::write(&study, toml).unwrap();
     let o = common::bin()
-        .args([
-            "run",
-            "--inputs",
-            &glob,
-            "--kind",
-            "labels",
-            "--threads",
-            "2",
-            "--out",
-        ])
+        .arg("run")
+        .arg(&study)
+        .args(["--threads", "2", "--out"])
         .arg(&out)
         .output()
         .unwrap();
