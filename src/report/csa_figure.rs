@@ -61,8 +61,10 @@ fn runs<T: Copy>(pts: &[T], y: impl Fn(&T) -> f64) -> Vec<Vec<T>> {
 impl ProfileFigure {
     /// (x range, value range) of `panels`. Individual outliers (a hydraulic
     /// diameter where a side meets the nasopharynx has little wall) may
-    /// leave the plot: the value range holds the band and the average with
-    /// half their span of room, and the subjects within that.
+    /// leave the plot: the value range holds the band and the average
+    /// (their 2nd to 98th percentile, so that one position where most
+    /// subjects have little wall does not flatten the rest) with half their
+    /// span of room, and the subjects within that.
     fn ranges(&self, panels: &[ProfilePanel]) -> ((f64, f64), (f64, f64)) {
         fn see(r: &mut (f64, f64), v: f64) {
             if v.is_finite() {
@@ -70,7 +72,8 @@ impl ProfileFigure {
             }
         }
         let empty = (f64::INFINITY, f64::NEG_INFINITY);
-        let (mut x, mut core, mut subjects) = (empty, empty, empty);
+        let (mut x, mut subjects) = (empty, empty);
+        let mut core_values: Vec<f64> = Vec::new();
         for p in panels {
             for &(a, b) in p.subjects.iter().flatten() {
                 see(&mut x, a);
@@ -78,18 +81,25 @@ impl ProfileFigure {
             }
             for &(a, b) in &p.average {
                 see(&mut x, a);
-                see(&mut core, b);
+                core_values.push(b);
             }
             for &(a, lo, _, hi) in &p.band {
                 see(&mut x, a);
-                see(&mut core, lo);
-                see(&mut core, hi);
+                core_values.extend([lo, hi]);
             }
         }
         if !x.0.is_finite() {
             return ((0.0, 1.0), (0.0, 1.0));
         }
         let x = (x.0, x.1.max(x.0 + 1.0));
+        core_values.retain(|v| v.is_finite());
+        core_values.sort_by(f64::total_cmp);
+        let core = if core_values.is_empty() {
+            empty
+        } else {
+            let at = |q: f64| core_values[((core_values.len() - 1) as f64 * q).round() as usize];
+            (at(0.02), at(0.98))
+        };
         let mut v = if core.0.is_finite() {
             let room = 0.5 * (core.1 - core.0).max(1e-3);
             (
