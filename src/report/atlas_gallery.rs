@@ -7,7 +7,8 @@
 //! Array contract: `average.classes` and `frequency` are both `[[ix, j, iz]]`
 //! on the same grid (x across, j the slice index, z up), frequency in 0–1.
 
-use super::plot::{FONT, Figure, palette};
+use super::plot::{FONT, Figure};
+use super::stack_sheet::{class_colour, draw_class_legend};
 use crate::slice::SliceStack;
 use ndarray::Array3;
 use plotters::prelude::*;
@@ -46,15 +47,6 @@ pub fn frequency_colour(f: f32) -> RGBColor {
     let t = (f - a.0) / (b.0 - a.0);
     let c = |k: usize| (a.1[k] + t * (b.1[k] - a.1[k])).round() as u8;
     RGBColor(c(0), c(1), c(2))
-}
-
-fn class_colour(c: u8) -> RGBColor {
-    match c {
-        1 => palette(1),
-        2 => palette(0),
-        3 => palette(2),
-        _ => palette(7),
-    }
 }
 
 impl AtlasGallery<'_> {
@@ -101,25 +93,11 @@ impl Figure for AtlasGallery<'_> {
         ))
         .map_err(e)?;
         // Legend: classes of the average, then the colour bar of the atlas.
-        let legend = [
-            (1u8, "right cavity"),
-            (2, "left cavity"),
-            (3, "nasopharynx"),
-        ];
-        for (i, (c, name)) in legend.iter().enumerate() {
-            let x = 10 + i as i32 * 150;
-            root.draw(&Rectangle::new(
-                [(x, 40), (x + 14, 54)],
-                class_colour(*c).filled(),
-            ))
-            .map_err(e)?;
-            root.draw(&Text::new(
-                name.to_string(),
-                (x + 20, 40),
-                (FONT, 14).into_font(),
-            ))
-            .map_err(e)?;
-        }
+        draw_class_legend(
+            root,
+            &[(1, "right cavity"), (2, "left cavity"), (3, "nasopharynx")],
+            150,
+        )?;
         let bx = 10 + 3 * 150 + 20;
         let bw = 200;
         for k in 0..bw {

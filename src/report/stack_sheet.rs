@@ -30,7 +30,9 @@ impl StackSheet<'_> {
     }
 }
 
-fn class_colour(c: u8) -> RGBColor {
+/// Colour of a stack class (1 right, 2 left, 3 nasopharynx, other: grey),
+/// shared by the figures that draw cross-sections.
+pub(crate) fn class_colour(c: u8) -> RGBColor {
     match c {
         1 => palette(1), // right: vermillion
         2 => palette(0), // left: blue
@@ -65,26 +67,16 @@ impl Figure for StackSheet<'_> {
             (FONT, 20).into_font().style(FontStyle::Bold),
         ))
         .map_err(e)?;
-        let legend = [
-            (1u8, "right cavity"),
-            (2, "left cavity"),
-            (3, "nasopharynx"),
-            (4, "airway (side unknown)"),
-        ];
-        for (i, (c, name)) in legend.iter().enumerate() {
-            let x = 10 + i as i32 * 190;
-            root.draw(&Rectangle::new(
-                [(x, 40), (x + 14, 54)],
-                class_colour(*c).filled(),
-            ))
-            .map_err(e)?;
-            root.draw(&Text::new(
-                name.to_string(),
-                (x + 20, 40),
-                (FONT, 14).into_font(),
-            ))
-            .map_err(e)?;
-        }
+        draw_class_legend(
+            root,
+            &[
+                (1, "right cavity"),
+                (2, "left cavity"),
+                (3, "nasopharynx"),
+                (4, "airway (side unknown)"),
+            ],
+            190,
+        )?;
         let (w, h) = self.panel_px();
         let (nx, _, nz) = self.stack.classes.dim();
         let sx = nx as f64 / w as f64;
@@ -144,4 +136,32 @@ impl Figure for StackSheet<'_> {
         .map_err(e)?;
         Ok(())
     }
+}
+
+/// The class legend of a cross-section figure: a swatch and a name per
+/// class, `spacing` pixels apart, in the row below the title.
+pub(crate) fn draw_class_legend<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    classes: &[(u8, &str)],
+    spacing: i32,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
+    for (i, (c, name)) in classes.iter().enumerate() {
+        let x = 10 + i as i32 * spacing;
+        root.draw(&Rectangle::new(
+            [(x, 40), (x + 14, 54)],
+            class_colour(*c).filled(),
+        ))
+        .map_err(e)?;
+        root.draw(&Text::new(
+            name.to_string(),
+            (x + 20, 40),
+            (FONT, 14).into_font(),
+        ))
+        .map_err(e)?;
+    }
+    Ok(())
 }

@@ -358,25 +358,26 @@ pub fn label_passages(
         return all_common(None);
     }
     let candidates = branch_point_candidates(&graph, mask, params.branch_min_excess_mm);
-    let Some(&first) = candidates.first() else {
-        return all_common(Some(LabelWarning::NoBranchPoint { side }));
-    };
     let r = params.branch_cut_mm;
     // The best-scored candidate whose inferior branch does not loop back
     // into another of its branches; the best-scored one if none qualifies.
-    let (main, incident, branches, inferior) = candidates
-        .iter()
-        .map(|&n| {
-            let (incident, branches) = three_branches(&graph, g, n, r);
-            let inferior = lowest_branch(g, &branches);
-            (n, incident, branches, inferior)
-        })
-        .find(|(n, incident, _, inferior)| !inferior_loops_back(&graph, *n, incident, *inferior))
-        .unwrap_or_else(|| {
-            let (incident, branches) = three_branches(&graph, g, first, r);
-            let inferior = lowest_branch(g, &branches);
-            (first, incident, branches, inferior)
-        });
+    let mut evaluated = candidates.iter().map(|&n| {
+        let (incident, branches) = three_branches(&graph, g, n, r);
+        let inferior = lowest_branch(g, &branches);
+        (n, incident, branches, inferior)
+    });
+    let Some(top) = evaluated.next() else {
+        return all_common(Some(LabelWarning::NoBranchPoint { side }));
+    };
+    let loops_back =
+        |(n, incident, _, inferior): &(usize, Vec<(usize, f64)>, Vec<Branch>, usize)| {
+            inferior_loops_back(&graph, *n, incident, *inferior)
+        };
+    let (main, incident, branches, inferior) = if loops_back(&top) {
+        evaluated.find(|e| !loops_back(e)).unwrap_or(top)
+    } else {
+        top
+    };
     let centre = graph.nodes[main].pixel;
     let rest: Vec<usize> = (0..3).filter(|&b| b != inferior).collect();
     // Right passage: most negative minimum x; left: most positive maximum x.
@@ -450,22 +451,21 @@ pub fn label_passages(
         }
     };
     update(&mut best, &curve_label, &labelled);
+    // Curves attached to the labelled skeleton (an end within `join_mm`) go
+    // first, inferior before superior before middle: where a middle and a
+    // superior path meet at a junction beyond a loop, the passage beyond is
+    // the one above the middle meatus (paper Fig. 14). Then by distance.
+    let join = join_mm(g);
+    let rank = |l: Passage| match l {
+        Passage::Inferior => 0,
+        Passage::Superior => 1,
+        Passage::Middle => 2,
+        Passage::Common => 3,
+    };
     loop {
         let mut ready: Vec<usize> = (0..graph.curves.len())
             .filter(|&c| curve_label[c].is_none() && best[c].0.is_finite())
             .collect();
-        // Curves attached to the labelled skeleton (an end within
-        // `join_mm`) go first, inferior before superior before middle: where
-        // a middle and a superior path meet at a junction beyond a loop, the
-        // passage beyond is the one above the middle meatus (paper Fig. 14).
-        // Then by distance.
-        let join = join_mm(g);
-        let rank = |l: Passage| match l {
-            Passage::Inferior => 0,
-            Passage::Superior => 1,
-            Passage::Middle => 2,
-            Passage::Common => 3,
-        };
         let key = |c: usize| {
             let attached = best[c].0 <= join;
             (!attached, if attached { rank(best[c].1) } else { 0 })
