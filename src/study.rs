@@ -14,6 +14,7 @@
 //! kind = "labels"                # labels | ct | mesh
 //! labels = [3, 4, 5]             # right cavity, left cavity, nasopharynx (kind = labels)
 //! # hu_threshold = -400          # kind = ct
+//! # ams = "bone"                 # kind = ct: AMS from bone (default) or "floor" (the label surrogate)
 //!
 //! [[subjects]]
 //! file = "data/P001_seg.nrrd"    # id = file name up to its first `_` or `.` → P001
@@ -179,6 +180,8 @@ pub enum InputKind {
     Ct {
         /// Air/tissue threshold in HU.
         hu_threshold: f64,
+        /// Where the AMS comes from (`ams = "bone"` default, or `"floor"`).
+        ams: crate::align::ct::CtAms,
     },
     /// Surface meshes of the airway.
     Mesh,
@@ -491,6 +494,7 @@ struct InputToml {
     kind: KindName,
     labels: Option<Spanned<Vec<i64>>>,
     hu_threshold: Option<Spanned<f64>>,
+    ams: Option<Spanned<crate::align::ct::CtAms>>,
 }
 
 #[derive(Deserialize)]
@@ -633,6 +637,9 @@ impl Study {
             if let Some(h) = &input.hu_threshold {
                 return Err(cx.err(h.span(), "`hu_threshold` is only for `kind = \"ct\"`"));
             }
+            if let Some(a) = &input.ams {
+                return Err(cx.err(a.span(), "`ams` is only for `kind = \"ct\"`"));
+            }
         }
         let prep_hu_given = prep_span.is_some()
             && text
@@ -672,7 +679,10 @@ impl Study {
                     None => params.prep.hu_threshold,
                 };
                 params.prep.hu_threshold = hu;
-                InputKind::Ct { hu_threshold: hu }
+                InputKind::Ct {
+                    hu_threshold: hu,
+                    ams: input.ams.as_ref().map(|a| *a.get_ref()).unwrap_or_default(),
+                }
             }
             KindName::Mesh => InputKind::Mesh,
         };
@@ -795,6 +805,7 @@ impl Study {
             },
             KindName::Ct => InputKind::Ct {
                 hu_threshold: params.prep.hu_threshold,
+                ams: Default::default(),
             },
             KindName::Mesh => InputKind::Mesh,
         };

@@ -2,6 +2,7 @@
 //! missing files, bad label lists and other mistakes are errors naming the
 //! file, the line and the problem; the quick form from a glob.
 
+use rhinomorph::align::ct::CtAms;
 use rhinomorph::study::{Covariate, InputKind, LabelNumbers, QuickStudy, Study};
 use std::path::{Path, PathBuf};
 
@@ -223,7 +224,8 @@ fn ct_threshold_is_given_once() {
     assert_eq!(
         s.input,
         InputKind::Ct {
-            hu_threshold: -300.0
+            hu_threshold: -300.0,
+            ams: CtAms::Bone,
         }
     );
     assert_eq!(s.params.prep.hu_threshold, -300.0);
@@ -234,9 +236,23 @@ fn ct_threshold_is_given_once() {
     assert_eq!(
         s.unwrap().input,
         InputKind::Ct {
-            hu_threshold: -400.0
+            hu_threshold: -400.0,
+            ams: CtAms::Bone,
         }
     );
+    let (_, s) = fx.study("c4.toml", &ct.replace("hu_threshold = -300\n", "ams = \"floor\"\n"));
+    assert_eq!(
+        s.unwrap().input,
+        InputKind::Ct {
+            hu_threshold: -400.0,
+            ams: CtAms::Floor,
+        }
+    );
+    let (_, r) = fx.study("c5.toml", &ct.replace("hu_threshold = -300\n", "ams = \"nose\"\n"));
+    assert!(r.is_err());
+    let lab = "name = \"l\"\n[input]\nkind = \"labels\"\nams = \"floor\"\n[[subjects]]\nfile = \"data/P003_seg.nrrd\"\n";
+    let (_, r) = fx.study("c6.toml", lab);
+    assert!(r.unwrap_err().contains("only for `kind = \"ct\"`"));
 }
 
 #[test]

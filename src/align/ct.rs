@@ -1,5 +1,5 @@
-//! Landmarks from a CT: the septum plane and the choana from the CT air mask
-//! ([`super::air`]), AMS from bone.
+//! Landmarks from a CT: the septum plane from the CT air mask ([`super::air`]),
+//! the choana by tracking the cavities ([`super::track`]), AMS from bone.
 //!
 //! **AMS from bone** (the paper places it by hand on the bone): the tip of the
 //! anterior nasal spine is the most anterior bone of the maxilla at the level
@@ -19,7 +19,7 @@ use super::air;
 use super::ams::{self, PlaneAxes};
 use super::landmarks::{Landmarks, Plane, lm_check};
 use crate::frame::LpsPoint;
-use crate::prep::AirwayMask;
+use crate::prep::{AirwayClass, AirwayMask};
 use crate::volume::Volume;
 use nalgebra::Vector3;
 
@@ -119,16 +119,73 @@ pub fn ams_from_bone(ct: &Volume<f32>, axes: &PlaneAxes, a0: f64, h0: f64) -> Op
 }
 
 /// Landmarks of a CT whose air mask is `mask` (from [`crate::prep::mask::from_ct`]).
+///
+/// The choana comes from tracking the two cavities through the coronal
+/// planes ([`super::track`]): on the 9 NasalSeg CT cases it lies 1.9–4.4 mm
+/// from the label path's choana of the same case (the mid-sagittal section
+/// rule of [`air::choana`], kept as the fallback, was 7–45 mm off on 4 of
+/// them: the oral cavity and a deviated septum reach the section). The bone
+/// search window is anchored at the floor end of the tracked cavities, or,
+/// where tracking fails or no palate bone lies there, of the air split by
+/// the plane (which air in front of the upper lip can pull down, NasalSeg P044).
 pub fn from_ct(ct: &Volume<f32>, mask: &AirwayMask) -> Result<Landmarks, AlignError> {
+    from_ct_with(ct, mask, CtAms::Bone)
+}
+
+/// Where the AMS of a CT comes from.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CtAms {
+    /// From bone: the front tip of the palate at the nasal floor ([`ams_from_bone`]).
+    #[default]
+    Bone,
+    /// The label path's surrogate ([`ams::floor_end`]) on the tracked cavities:
+    /// the anterior end of the flat air floor, 8–17 mm in front of the bone
+    /// AMS on the NasalSeg CT cases. For comparing a CT study with a label
+    /// study of the same cases in the same frame.
+    Floor,
+}
+
+/// [`from_ct`] with the AMS taken as `ams` says.
+pub fn from_ct_with(
+    ct: &Volume<f32>,
+    mask: &AirwayMask,
+    ams_from: CtAms,
+) -> Result<Landmarks, AlignError> {
     let (c, n) = air::plane(mask)?;
     let axes = PlaneAxes::new(c, n);
-    let ch = air::choana(mask, &axes)?;
+    let tracked = super::track::track(mask, &axes);
+    let ch = match &tracked {
+        Ok(t) => t.choana,
+        Err(_) => air::choana(mask, &axes)?,
+    };
     let sided = air::split_by_plane(mask, c, n);
-    let kink = ams::floor_end(&sided, &axes).ok_or(AlignError::Missing("anterior nasal floor"))?;
-    let (a0, h0) = (axes.ant.dot(&kink), axes.sup.dot(&kink));
-    let ams = ams_from_bone(ct, &axes, a0, h0).ok_or(AlignError::Missing(
-        "bone (≥ 250 HU) at the anterior nasal floor on the midline",
-    ))?;
+    let mut anchors = Vec::new();
+    if let Ok(t) = &tracked {
+        let cavities = AirwayMask {
+            classes: Volume {
+                data: t
+                    .classes
+                    .mapv(|v| if v == AirwayClass::Nasopharynx as u8 { 0 } else { v }),
+                geometry: mask.classes.geometry,
+            },
+        };
+        anchors.push(ams::floor_end(&cavities, &axes));
+    }
+    anchors.push(ams::floor_end(&sided, &axes));
+    let anchors: Vec<Vector3<f64>> = anchors.into_iter().flatten().collect();
+    if anchors.is_empty() {
+        return Err(AlignError::Missing("anterior nasal floor"));
+    }
+    let ams = match ams_from {
+        CtAms::Floor => anchors[0],
+        CtAms::Bone => anchors
+            .iter()
+            .find_map(|k| ams_from_bone(ct, &axes, axes.ant.dot(k), axes.sup.dot(k)))
+            .ok_or(AlignError::Missing(
+                "bone (≥ 250 HU) at the anterior nasal floor on the midline",
+            ))?,
+    };
     let lm = Landmarks {
         ams: [ams.x, ams.y, ams.z],
         choana: [ch.x, ch.y, ch.z],

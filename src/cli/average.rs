@@ -28,8 +28,9 @@ pub fn from_study(study: &Study, out: &Path, global: &GlobalArgs) -> anyhow::Res
             left: labels.left,
             nasopharynx: labels.nasopharynx,
         }),
-        InputKind::Ct { hu_threshold } => Input::Ct {
+        InputKind::Ct { hu_threshold, ams } => Input::Ct {
             hu_threshold: *hu_threshold,
+            ams: *ams,
         },
         InputKind::Mesh => anyhow::bail!("the average does not read mesh inputs yet"),
     };

@@ -22,6 +22,8 @@ pub enum Input {
     Ct {
         /// Air threshold, HU.
         hu_threshold: f64,
+        /// Where the AMS comes from.
+        ams: crate::align::ct::CtAms,
     },
 }
 
@@ -81,7 +83,7 @@ pub fn prepare(
             let lm = landmarks::from_label_mask(&m).with_context(|| path.display().to_string())?;
             (m, lm)
         }
-        Input::Ct { hu_threshold } => ct_mask(&vol, hu_threshold, path)?,
+        Input::Ct { hu_threshold, ams } => ct_mask(&vol, hu_threshold, ams, path)?,
     };
     let a = Alignment::from_landmarks(&lm, crate::align::transform::NORMALISED_AMS_CHOANA_MM)
         .with_context(|| path.display().to_string())?;
@@ -127,6 +129,7 @@ pub fn prepare(
 fn ct_mask(
     vol: &AnyVolume,
     hu_threshold: f64,
+    ams: crate::align::ct::CtAms,
     path: &Path,
 ) -> anyhow::Result<(crate::prep::AirwayMask, crate::align::Landmarks)> {
     let f = vol.to_f64();
@@ -139,7 +142,7 @@ fn ct_mask(
         ..Default::default()
     };
     let (m, _) = mask::from_ct(&ct, &p).with_context(|| path.display().to_string())?;
-    let lm = crate::align::ct::from_ct(&ct, &m)
+    let lm = crate::align::ct::from_ct_with(&ct, &m, ams)
         .with_context(|| format!("{}: automatic CT landmarks", path.display()))?;
     let pl = &lm.midsagittal;
     let sided = crate::align::air::split_by_plane(

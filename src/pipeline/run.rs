@@ -104,8 +104,9 @@ pub fn input_of(study: &Study) -> anyhow::Result<Input> {
             left: labels.left,
             nasopharynx: labels.nasopharynx,
         }),
-        InputKind::Ct { hu_threshold } => Input::Ct {
+        InputKind::Ct { hu_threshold, ams } => Input::Ct {
             hu_threshold: *hu_threshold,
+            ams: *ams,
         },
         InputKind::Mesh => bail!("`run` does not read mesh inputs yet (kind = \"mesh\")"),
     })
