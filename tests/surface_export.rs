@@ -272,19 +272,51 @@ fn glb_and_stl_read_back_with_the_same_vertices_bounds_and_triangles() {
     .unwrap();
     assert!(multi.topology().closed);
     assert_eq!(multi.faces().len(), m.faces().len());
-    // OpenFOAM case: the surface in metres with the four regions.
-    let foam = o.openfoam.join("constant/triSurface/airway.stl");
+    // OpenFOAM case: one STL per patch in metres, one solid each, together
+    // the closed surface (the rims shared).
+    assert!(!o.openfoam.join("constant/triSurface/airway.stl").exists());
+    let mut all = String::new();
+    let mut total = 0;
+    for patch in Patch::ALL {
+        let path = o
+            .openfoam
+            .join(format!("constant/triSurface/{}.stl", patch.name()));
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.starts_with(&format!("solid {}\n", patch.name())));
+        assert_eq!(text.matches("endsolid").count(), 1);
+        let f = read_mesh(
+            &path,
+            &MeshReadOptions {
+                units: Some(Units::M),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(f.faces().len(), o.surface.patch_faces(patch).len());
+        total += f.faces().len();
+        all.push_str(&text);
+    }
+    assert_eq!(total, m.faces().len());
+    let joined = dir.path().join("joined.stl");
+    std::fs::write(&joined, all).unwrap();
     let f = read_mesh(
-        &foam,
+        &joined,
         &MeshReadOptions {
             units: Some(Units::M),
             ..Default::default()
         },
     )
     .unwrap();
+    assert!(f.topology().closed, "{:?}", f.topology());
+    assert_eq!(f.vertices().len(), m.vertices().len());
     assert!((f.extent_mm()[1] - m.extent_mm()[1]).abs() < 1e-3);
     let snappy = std::fs::read_to_string(o.openfoam.join("system/snappyHexMeshDict")).unwrap();
-    assert!(snappy.contains("inlet_right { name inlet_right; }"));
+    for patch in Patch::ALL {
+        let n = patch.name();
+        assert!(snappy.contains(&format!(
+            "    {n}.stl\n    {{\n        type triSurfaceMesh;\n        name {n};\n    }}"
+        )));
+    }
     assert!(o.openfoam.join("system/blockMeshDict").is_file());
 }
 

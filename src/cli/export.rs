@@ -35,6 +35,10 @@ pub struct ExportArgs {
     /// surface; 1.5 mm meshes the demo average in ~1 min to 66 k cells).
     #[arg(long, default_value_t = 1.5, value_name = "MM")]
     pub cell_mm: f64,
+    /// Decimate the surface to at most N triangles (quadric edge collapse;
+    /// overrides the study's `[surface] target_triangles`).
+    #[arg(long, value_name = "N")]
+    pub target_triangles: Option<usize>,
     /// Print the surface report as JSON on stdout.
     #[arg(long)]
     pub json: bool,
@@ -140,7 +144,11 @@ pub fn run(global: &GlobalArgs, args: ExportArgs) -> anyhow::Result<()> {
             "input": source_file.map(|f| f.display().to_string()),
         }),
     };
-    let o = export::export(&stack, ams, &study.params.surface, &out, &opts)?;
+    let mut params = study.params.surface.clone();
+    if let Some(n) = args.target_triangles {
+        params.target_triangles = Some(n);
+    }
+    let o = export::export(&stack, ams, &params, &out, &opts)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&o.surface.report)?);
     }

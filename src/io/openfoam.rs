@@ -1,10 +1,12 @@
 //! An OpenFOAM case for meshing a closed, patched surface with
-//! `snappyHexMesh` (written, not run): `constant/triSurface/airway.stl`
-//! (multi-solid ASCII STL in metres, one solid per patch = one region),
-//! `system/blockMeshDict` (a background box around the surface),
-//! `system/snappyHexMeshDict` (castellation + snapping, no layers; each
-//! region becomes a patch of its own name, `wall` of type `wall`, the
-//! others `patch`; `locationInMesh` a point inside the airway),
+//! `snappyHexMesh` (written, not run): `constant/triSurface/NAME.stl`, one
+//! ASCII STL in metres per patch (`wall.stl`, `inlet_right.stl`,
+//! `inlet_left.stl`, `outlet.stl`; together the closed surface, sharing
+//! their rim vertices), `system/blockMeshDict` (a background box around
+//! the surface), `system/snappyHexMeshDict` (castellation + snapping, no
+//! layers; each STL is one `triSurfaceMesh` geometry of the patch's name
+//! and becomes a patch of that name, `wall` of type `wall`, the others
+//! `patch`; `locationInMesh` a point inside the airway),
 //! `system/controlDict`, `fvSchemes`, `fvSolution`, and `Allrun` with the
 //! commands. The dictionaries follow the OpenFOAM v1912 (ESI) tutorials
 //! (`incompressible/simpleFoam/motorBike`), which is what Debian ships.
@@ -22,7 +24,7 @@ pub struct CaseSpec {
     pub surface_level: (u32, u32),
     /// A point inside the region to keep, metres.
     pub location_m: [f64; 3],
-    /// Patch names (regions of airway.stl) and whether each is a wall.
+    /// Patch names (one `constant/triSurface/NAME.stl` each) and whether each is a wall.
     pub patches: Vec<(String, bool)>,
 }
 
@@ -38,8 +40,14 @@ fn header(class: &str, object: &str, location: &str) -> String {
 }
 
 /// The case's files: (path relative to the case folder, contents).
-/// `airway_stl` is the multi-solid STL in metres.
-pub fn case_files(spec: &CaseSpec, airway_stl: String) -> Vec<(String, String)> {
+/// `patch_stls` holds one ASCII STL in metres per patch of `spec.patches`
+/// (in the same order), written as `constant/triSurface/NAME.stl`.
+pub fn case_files(spec: &CaseSpec, patch_stls: Vec<String>) -> Vec<(String, String)> {
+    assert_eq!(
+        patch_stls.len(),
+        spec.patches.len(),
+        "one STL per patch of the case"
+    );
     let margin = 2.0 * spec.cell_m;
     let lo = spec.bbox_min_m.map(|c| c - margin);
     let hi0 = spec.bbox_max_m.map(|c| c + margin);
@@ -68,13 +76,15 @@ pub fn case_files(spec: &CaseSpec, airway_stl: String) -> Vec<(String, String)> 
         n[0], n[1], n[2]
     ));
 
-    let mut regions_geom = String::new();
-    let mut regions_refine = String::new();
+    let mut geometry = String::new();
+    let mut refine = String::new();
     for (name, wall) in &spec.patches {
-        regions_geom.push_str(&format!("            {name} {{ name {name}; }}\n"));
-        regions_refine.push_str(&format!(
-            "                {name}\n                {{\n                    level ({} {});\n                    \
-             patchInfo {{ type {}; }}\n                }}\n",
+        geometry.push_str(&format!(
+            "    {name}.stl\n    {{\n        type triSurfaceMesh;\n        name {name};\n    }}\n"
+        ));
+        refine.push_str(&format!(
+            "        {name}\n        {{\n            level ({} {});\n            \
+             patchInfo {{ type {}; }}\n        }}\n",
             spec.surface_level.0,
             spec.surface_level.1,
             if *wall { "wall" } else { "patch" }
@@ -84,16 +94,14 @@ pub fn case_files(spec: &CaseSpec, airway_stl: String) -> Vec<(String, String)> 
     let mut snappy = header("dictionary", "snappyHexMeshDict", "system");
     snappy.push_str(&format!(
         "castellatedMesh true;\nsnap            true;\naddLayers       false;\n\n\
-geometry\n{{\n    airway.stl\n    {{\n        type triSurfaceMesh;\n        name airway;\n        regions\n        {{\n{regions_geom}        }}\n    }}\n}}\n\n\
+geometry\n{{\n{geometry}}}\n\n\
 castellatedMeshControls\n{{\n    maxLocalCells 2000000;\n    maxGlobalCells 4000000;\n    minRefinementCells 0;\n    maxLoadUnbalance 0.10;\n    nCellsBetweenLevels 2;\n\n    features\n    (\n    );\n\n    \
-refinementSurfaces\n    {{\n        airway\n        {{\n            level ({lmin} {lmax});\n            regions\n            {{\n{regions_refine}            }}\n        }}\n    }}\n\n    \
+refinementSurfaces\n    {{\n{refine}    }}\n\n    \
 resolveFeatureAngle 30;\n\n    refinementRegions\n    {{\n    }}\n\n    locationInMesh ({lx:.9} {ly:.9} {lz:.9});\n    allowFreeStandingZoneFaces true;\n}}\n\n\
 snapControls\n{{\n    nSmoothPatch 3;\n    tolerance 2.0;\n    nSolveIter 30;\n    nRelaxIter 5;\n    nFeatureSnapIter 10;\n    implicitFeatureSnap true;\n    explicitFeatureSnap false;\n    multiRegionFeatureSnap false;\n}}\n\n\
 addLayersControls\n{{\n    relativeSizes true;\n    layers\n    {{\n    }}\n    expansionRatio 1.0;\n    finalLayerThickness 0.3;\n    minThickness 0.1;\n    nGrow 0;\n    featureAngle 60;\n    slipFeatureAngle 30;\n    nRelaxIter 3;\n    nSmoothSurfaceNormals 1;\n    nSmoothNormals 3;\n    nSmoothThickness 10;\n    maxFaceThicknessRatio 0.5;\n    maxThicknessToMedialRatio 0.3;\n    minMedialAxisAngle 90;\n    nBufferCellsNoExtrude 0;\n    nLayerIter 50;\n}}\n\n\
 meshQualityControls\n{{\n    maxNonOrtho 65;\n    maxBoundarySkewness 4;\n    maxInternalSkewness 3.5;\n    maxConcave 80;\n    minVol 1e-18;\n    minTetQuality 1e-15;\n    minArea -1;\n    minTwist 0.02;\n    minDeterminant 0.001;\n    minFaceWeight 0.05;\n    minVolRatio 0.01;\n    minTriangleTwist -1;\n    nSmoothScale 4;\n    errorReduction 0.75;\n    relaxed\n    {{\n        maxNonOrtho 75;\n    }}\n}}\n\n\
 mergeTolerance 1e-6;\n",
-        lmin = spec.surface_level.0,
-        lmax = spec.surface_level.1,
         lx = l[0],
         ly = l[1],
         lz = l[2],
@@ -115,7 +123,7 @@ interpolationSchemes\n{\n    default linear;\n}\n\nsnGradSchemes\n{\n    default
     let mut solution = header("dictionary", "fvSolution", "system");
     solution.push_str("solvers\n{\n}\n\nSIMPLE\n{\n}\n");
     let allrun = "#!/bin/bash\n\
-# Meshes the airway surface (constant/triSurface/airway.stl, metres) with OpenFOAM:\n\
+# Meshes the airway surface (constant/triSurface/*.stl, one per patch, metres) with OpenFOAM:\n\
 # a background box, castellation and snapping to the surface, then the mesh check.\n\
 # Patches: inlet_right, inlet_left, outlet (type patch) and wall (type wall).\n\
 # Debian: apt-get install openfoam puts the commands on PATH; their environment\n\
@@ -129,15 +137,21 @@ snappyHexMesh -overwrite > log.snappyHexMesh 2>&1 || { echo 'snappyHexMesh faile
 checkMesh > log.checkMesh 2>&1\n\
 grep -q 'Mesh OK.' log.checkMesh && echo 'Mesh OK.' || { echo 'checkMesh found problems (log.checkMesh)'; exit 1; }\n"
         .to_string();
-    vec![
-        ("constant/triSurface/airway.stl".to_string(), airway_stl),
+    let mut files: Vec<(String, String)> = spec
+        .patches
+        .iter()
+        .zip(patch_stls)
+        .map(|((name, _), stl)| (format!("constant/triSurface/{name}.stl"), stl))
+        .collect();
+    files.extend([
         ("system/blockMeshDict".to_string(), block),
         ("system/snappyHexMeshDict".to_string(), snappy),
         ("system/controlDict".to_string(), control),
         ("system/fvSchemes".to_string(), schemes),
         ("system/fvSolution".to_string(), solution),
         ("Allrun".to_string(), allrun),
-    ]
+    ]);
+    files
 }
 
 #[cfg(test)]
@@ -154,15 +168,25 @@ mod tests {
             location_m: [0.0, 0.03, 0.0],
             patches: vec![("wall".into(), true), ("outlet".into(), false)],
         };
-        let files = case_files(&spec, "solid wall\nendsolid wall\n".into());
-        let block = &files[1].1;
+        let files = case_files(
+            &spec,
+            vec![
+                "solid wall\nendsolid wall\n".into(),
+                "solid outlet\nendsolid outlet\n".into(),
+            ],
+        );
+        assert_eq!(files[0].0, "constant/triSurface/wall.stl");
+        assert_eq!(files[1].0, "constant/triSurface/outlet.stl");
+        let block = &files[2].1;
         // x: (0.04 + 4·0.0015) / 0.0015 = 30.67 → 31 cells; y: 50.67 → 51; z: 44.
         assert!(
             block.contains("hex (0 1 2 3 4 5 6 7) (31 51 44)"),
             "{block}"
         );
-        let snappy = &files[2].1;
-        assert!(snappy.contains("wall { name wall; }"));
+        let snappy = &files[3].1;
+        assert!(snappy.contains("    wall.stl\n    {\n        type triSurfaceMesh;\n        name wall;"));
+        assert!(snappy.contains("    outlet.stl\n    {\n        type triSurfaceMesh;\n        name outlet;"));
+        assert!(!snappy.contains("airway.stl") && !snappy.contains("        regions\n"));
         assert!(snappy.contains("patchInfo { type wall; }"));
         assert!(snappy.contains("patchInfo { type patch; }"));
         assert!(snappy.contains("locationInMesh (0.000000000 0.030000000 0.000000000);"));

@@ -85,6 +85,7 @@ fn asset_extras(
         "stack_volume_m3": report.stack_volume_mm3 * 1e-9,
         "volume_m3": report.volume_mm3 * 1e-9,
         "genus": report.genus,
+        "decimation": report.decimation,
         "caps": report.caps.iter().map(|c| serde_json::json!({
             "patch": c.patch.name(),
             "slice": c.slice,
@@ -200,7 +201,11 @@ pub fn export(
             .map(|p| (p.name().to_string(), *p == Patch::Wall))
             .collect(),
     };
-    let foam_stl = stl::encode_multisolid(v, &named, 0.001);
+    // One STL per patch (metres), each a single named solid.
+    let foam_stls: Vec<String> = named
+        .iter()
+        .map(|(n, f)| stl::encode_multisolid(v, &[(*n, f.clone())], 0.001))
+        .collect();
 
     let mut files = Vec::new();
     let mut put = |path: PathBuf, bytes: &[u8]| -> anyhow::Result<()> {
@@ -216,7 +221,7 @@ pub fn export(
     )?;
     put(meshes.join(format!("{name}.stl")), &binary)?;
     put(meshes.join(format!("{name}_surface.json")), &report_json)?;
-    for (rel, text) in openfoam::case_files(&spec, foam_stl) {
+    for (rel, text) in openfoam::case_files(&spec, foam_stls) {
         put(case.join(rel), text.as_bytes())?;
     }
     #[cfg(unix)]
@@ -250,8 +255,15 @@ pub fn summary(o: &ExportOutcome) -> String {
             )
         })
         .collect();
+    let decimated = r.decimation.as_ref().map_or(String::new(), |d| {
+        format!(
+            " (decimated from {} triangles, volume {:+.2} %)",
+            d.triangles_before,
+            100.0 * d.volume_change
+        )
+    });
     format!(
-        "surface: {} vertices, {} triangles, genus {}, volume {:.0} mm³ (stack {:.0}, smoothing {:+.2} %, {} Taubin pairs), {} self-intersecting triangles; caps: {}; {:.1} s + {:.1} s writing",
+        "surface: {} vertices, {} triangles{decimated}, genus {}, volume {:.0} mm³ (stack {:.0}, smoothing {:+.2} %, {} Taubin pairs), {} self-intersecting triangles; caps: {}; {:.1} s + {:.1} s writing",
         r.vertices,
         r.triangles,
         r.genus.map_or("?".to_string(), |g| g.to_string()),

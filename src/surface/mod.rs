@@ -29,16 +29,18 @@
 //!    side of the stack's pixel component under them: classes 1 right,
 //!    2 left, otherwise the sign of x) into `inlet_right` and `inlet_left`;
 //!    cap triangles on the outlet plane are `outlet`; the rest is `wall`.
-//! 7. **Checks** reported ([`SurfaceReport`]): closed, consistently
+//! 7. **Decimation** (optional, [`SurfaceParams::target_triangles`]):
+//!    quadric edge collapse ([`decimate`]) that keeps the caps on their
+//!    planes, the patch rims shared and the mesh a closed 2-manifold
+//!    without self-intersections.
+//! 8. **Checks** reported ([`SurfaceReport`]): closed, consistently
 //!    outward, 2-manifold, self-intersections, genus, volume against the
 //!    stack's voxel volume, cap planarity and area against the stack's
 //!    cross-section; failures are listed in [`SurfaceReport::defects`] (the
 //!    caller refuses to write a defective mesh unless told to).
 //!
-//! Not done: decimation to a target triangle count and handle removal (the
-//! genus is reported only).
-
 pub mod check;
+pub mod decimate;
 pub mod field;
 pub mod marching;
 pub mod smooth;
@@ -85,6 +87,9 @@ pub struct SurfaceParams {
     /// features of one or two pixels at odd pixel positions are lost:
     /// NasalSeg P044 measured 1.0 mm from its stack at 2 against 0.55 mm at 1).
     pub field_step: usize,
+    /// Decimate the surface to at most this many triangles (quadric edge
+    /// collapse, [`decimate`]); `None` = keep the full resolution.
+    pub target_triangles: Option<usize>,
 }
 
 impl Default for SurfaceParams {
@@ -101,6 +106,7 @@ impl Default for SurfaceParams {
             min_component_fraction: 0.01,
             distance_clamp_mm: 5.0,
             field_step: 1,
+            target_triangles: None,
         }
     }
 }
@@ -169,6 +175,11 @@ impl SurfaceParams {
         }
         if !(1..=8).contains(&self.field_step) {
             return bad("field_step", format!("{} must be 1 … 8", self.field_step));
+        }
+        if let Some(t) = self.target_triangles
+            && t < 100
+        {
+            return bad("target_triangles", format!("{t} must be ≥ 100"));
         }
         if !(self.distance_clamp_mm.is_finite() && self.distance_clamp_mm > 0.0) {
             return bad(
@@ -252,6 +263,9 @@ pub enum SurfaceError {
         /// The size threshold.
         fraction: f64,
     },
+    /// Decimation made a degenerate mesh (a bug).
+    #[error("decimation: {0}")]
+    Decimation(String),
     /// The mesh could not be built.
     #[error("mesh: {0}")]
     Mesh(#[from] MeshError),
@@ -269,6 +283,18 @@ pub enum Patch {
     InletLeft,
     /// The planar cap at the nasopharynx end.
     Outlet,
+}
+
+impl Patch {
+    /// Position in [`Patch::ALL`] (the face label of [`decimate`]).
+    pub fn index(self) -> u8 {
+        match self {
+            Patch::Wall => 0,
+            Patch::InletRight => 1,
+            Patch::InletLeft => 2,
+            Patch::Outlet => 3,
+        }
+    }
 }
 
 impl Patch {
@@ -347,6 +373,8 @@ pub struct SurfaceReport {
     pub components: usize,
     /// Genus (handles) of the final mesh.
     pub genus: Option<u64>,
+    /// What decimation did (`None`: not asked for).
+    pub decimation: Option<decimate::DecimationReport>,
     /// The caps.
     pub caps: Vec<CapReport>,
     /// A point deep inside the airway (the deepest pixel of the signed
@@ -741,6 +769,39 @@ pub fn surface_from_stack(
         }
     }
 
+    // Decimation.
+    let mut decimation = None;
+    let (mesh, patches, hits) = match params.target_triangles {
+        Some(target) if target < mesh.faces().len() => {
+            let labels: Vec<u8> = patches.iter().map(|p| p.index()).collect();
+            let d = decimate::decimate(
+                mesh.vertices(),
+                mesh.faces(),
+                &labels,
+                &plane_of,
+                &planes,
+                Patch::Wall.index(),
+                target,
+            );
+            let m = TriMesh::new(d.vertices, d.faces)?;
+            if m.faces().len() != d.labels.len() {
+                return Err(SurfaceError::Decimation(format!(
+                    "{} of {} triangles were degenerate",
+                    d.labels.len() - m.faces().len(),
+                    d.labels.len()
+                )));
+            }
+            decimation = Some(d.report);
+            let patches: Vec<Patch> = d
+                .labels
+                .iter()
+                .map(|&l| Patch::ALL[l as usize])
+                .collect();
+            (m, patches, d.self_intersecting)
+        }
+        _ => (mesh, patches, hits),
+    };
+
     // Cap reports.
     let px_area = (stack.pixel_mm * k).powi(2);
     let side_area = |right: bool| -> f64 {
@@ -878,6 +939,7 @@ pub fn surface_from_stack(
         } else {
             None
         },
+        decimation,
         caps,
         inside_point_mm: [inside.x, inside.y, inside.z],
         inside_point_depth_mm: best.0,
