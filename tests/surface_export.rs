@@ -481,3 +481,179 @@ fn export_cli_prepares_a_missing_subject_and_refuses_unknown_ones() {
             .is_file()
     );
 }
+
+/// Distance from `p` to triangle `t` (Ericson, *Real-Time Collision
+/// Detection*, 5.1.5: closest point by Voronoi regions).
+fn point_triangle_distance(p: [f64; 3], t: [[f64; 3]; 3]) -> f64 {
+    use nalgebra::Vector3 as V;
+    let (p, a, b, c) = (V::from(p), V::from(t[0]), V::from(t[1]), V::from(t[2]));
+    let (ab, ac, ap) = (b - a, c - a, p - a);
+    let (d1, d2) = (ab.dot(&ap), ac.dot(&ap));
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return (p - a).norm();
+    }
+    let bp = p - b;
+    let (d3, d4) = (ab.dot(&bp), ac.dot(&bp));
+    if d3 >= 0.0 && d4 <= d3 {
+        return (p - b).norm();
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        return (p - (a + ab * (d1 / (d1 - d3)))).norm();
+    }
+    let cp = p - c;
+    let (d5, d6) = (ab.dot(&cp), ac.dot(&cp));
+    if d6 >= 0.0 && d5 <= d6 {
+        return (p - c).norm();
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        return (p - (a + ac * (d2 / (d2 - d6)))).norm();
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        return (p - (b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6))))).norm();
+    }
+    let denom = 1.0 / (va + vb + vc);
+    (p - (a + ab * (vb * denom) + ac * (vc * denom))).norm()
+}
+
+/// (max, mean) over the vertices of `from` of the distance to the surface
+/// `to` (triangles binned on a grid of `cell` mm; distances beyond `cell`
+/// are reported as `cell`, enough for a bound).
+fn one_sided_hausdorff(from: &[[f64; 3]], to_v: &[[f64; 3]], to_f: &[[u32; 3]], cell: f64) -> (f64, f64) {
+    use std::collections::HashMap;
+    let key = |p: [f64; 3]| p.map(|c| (c / cell).floor() as i64);
+    let mut grid: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
+    for (f, t) in to_f.iter().enumerate() {
+        let p = t.map(|i| to_v[i as usize]);
+        let lo = key([0, 1, 2].map(|a| p[0][a].min(p[1][a]).min(p[2][a])));
+        let hi = key([0, 1, 2].map(|a| p[0][a].max(p[1][a]).max(p[2][a])));
+        for i in lo[0]..=hi[0] {
+            for j in lo[1]..=hi[1] {
+                for k in lo[2]..=hi[2] {
+                    grid.entry([i, j, k]).or_default().push(f);
+                }
+            }
+        }
+    }
+    let (mut max, mut sum) = (0.0f64, 0.0);
+    for &p in from {
+        let c = key(p);
+        let mut d = cell;
+        for i in -1..=1 {
+            for j in -1..=1 {
+                for k in -1..=1 {
+                    if let Some(list) = grid.get(&[c[0] + i, c[1] + j, c[2] + k]) {
+                        for &f in list {
+                            let t = to_f[f].map(|x| to_v[x as usize]);
+                            d = d.min(point_triangle_distance(p, t));
+                        }
+                    }
+                }
+            }
+        }
+        max = max.max(d);
+        sum += d;
+    }
+    (max, sum / from.len() as f64)
+}
+
+#[test]
+fn decimation_reaches_the_target_closed_with_planar_shared_caps_volume_and_shape() {
+    let st = tubes(40, Some(25), None);
+    let full = surface_from_stack(&st, 48.0, &SurfaceParams::default()).unwrap();
+    let n = full.report.triangles;
+    let target = 4000;
+    let t = std::time::Instant::now();
+    let s = surface_from_stack(
+        &st,
+        48.0,
+        &SurfaceParams {
+            target_triangles: Some(target),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let secs = t.elapsed().as_secs_f64();
+    let r = &s.report;
+    let d = r.decimation.as_ref().unwrap();
+    eprintln!("decimation {n} → {} triangles in {secs:.2} s: {d:?}", r.triangles);
+    assert!(n > 8 * target, "{n}");
+    assert_eq!(d.triangles_before, n);
+    assert_eq!(d.triangles_after, r.triangles);
+    assert!(
+        r.triangles <= target && r.triangles as f64 >= 0.97 * target as f64,
+        "{} triangles for a target of {target}",
+        r.triangles
+    );
+    // Closed, oriented, one component, genus 0, no intersections.
+    assert!(r.defects.is_empty(), "{:?}", r.defects);
+    assert!(r.topology.closed && r.topology.consistently_oriented);
+    assert_eq!((r.components, r.genus), (1, Some(0)));
+    assert_eq!(r.self_intersecting_faces, 0);
+    assert_eq!(
+        rhinomorph::surface::check::self_intersecting_faces(s.mesh.vertices(), s.mesh.faces()),
+        Vec::<usize>::new()
+    );
+    // Volume within 2 % of the full-resolution surface (in fact far closer).
+    let dv = r.volume_mm3 / full.report.volume_mm3 - 1.0;
+    assert!(dv.abs() < 0.02 && (dv - d.volume_change).abs() < 1e-9, "{dv}");
+    // Caps exactly on their planes, areas within 3 % of the full surface's.
+    for (c, cf) in r.caps.iter().zip(&full.report.caps) {
+        assert_eq!(c.patch, cf.patch);
+        assert!(c.planarity_mm < 1e-9, "{c:?}");
+        assert!(c.triangles < cf.triangles / 2, "{c:?} vs {cf:?}");
+        assert!((c.area_mm2 / cf.area_mm2 - 1.0).abs() < 0.03, "{c:?} vs {cf:?}");
+        for t in s.patch_faces(c.patch) {
+            for i in t {
+                assert_eq!(s.mesh.vertices()[i as usize][1], c.y_mm);
+            }
+        }
+    }
+    // Rims shared: every vertex of a cap's rim is a wall vertex too, and no
+    // wall triangle lies flat on a cap plane.
+    let wall: std::collections::HashSet<u32> = s
+        .patch_faces(Patch::Wall)
+        .iter()
+        .flatten()
+        .copied()
+        .collect();
+    for patch in [Patch::InletRight, Patch::InletLeft, Patch::Outlet] {
+        let cap: std::collections::HashSet<u32> =
+            s.patch_faces(patch).iter().flatten().copied().collect();
+        assert!(cap.intersection(&wall).count() >= 10, "{patch:?}");
+    }
+    let planes: Vec<f64> = r.caps.iter().map(|c| c.y_mm).collect();
+    for t in s.patch_faces(Patch::Wall) {
+        let y = t.map(|i| s.mesh.vertices()[i as usize][1]);
+        assert!(!(planes.contains(&y[0]) && y[0] == y[1] && y[1] == y[2]), "{t:?}");
+    }
+    // Shape: symmetric Hausdorff (all vertices) to the full-resolution surface.
+    let (m1, a1) = one_sided_hausdorff(
+        s.mesh.vertices(),
+        full.mesh.vertices(),
+        full.mesh.faces(),
+        1.0,
+    );
+    let (m2, a2) = one_sided_hausdorff(
+        full.mesh.vertices(),
+        s.mesh.vertices(),
+        s.mesh.faces(),
+        1.0,
+    );
+    eprintln!("Hausdorff decimated→full max {m1:.4} mean {a1:.4}; full→decimated max {m2:.4} mean {a2:.4} mm");
+    assert!(m1.max(m2) < 0.1 && a1.max(a2) < 0.02, "{m1} {a1} {m2} {a2}");
+    // Asking for more triangles than there are changes nothing.
+    let same = surface_from_stack(
+        &st,
+        48.0,
+        &SurfaceParams {
+            target_triangles: Some(10 * n),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(same.report.triangles, n);
+    assert!(same.report.decimation.is_none());
+}
