@@ -42,6 +42,7 @@
 pub mod check;
 pub mod decimate;
 pub mod field;
+pub mod handles;
 pub mod marching;
 pub mod smooth;
 
