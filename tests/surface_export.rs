@@ -153,6 +153,55 @@ fn a_bridge_between_the_tubes_is_one_handle() {
     let s = surface_from_stack(&st, 60.0, &SurfaceParams::default()).unwrap();
     assert!(s.report.defects.is_empty(), "{:?}", s.report.defects);
     assert_eq!(s.report.genus, Some(1));
+    assert!(s.report.handles.is_none());
+}
+
+#[test]
+fn handles_thinner_than_the_limit_are_cut_thicker_ones_kept() {
+    // The bar between the tubes is 2 mm thick (z) and 3 slices long (y).
+    let st = tubes(40, Some(25), Some(8..11));
+    let with = |x: f64| SurfaceParams {
+        remove_handles_mm: Some(x),
+        ..Default::default()
+    };
+    let plain = surface_from_stack(&st, 60.0, &SurfaceParams::default()).unwrap();
+    // 3 mm: the bar is a handle below the limit, cut; genus 1 → 0.
+    let cut = surface_from_stack(&st, 60.0, &with(3.0)).unwrap();
+    let h = cut.report.handles.as_ref().unwrap();
+    eprintln!("{h:?}");
+    assert!(cut.report.defects.is_empty(), "{:?}", cut.report.defects);
+    assert_eq!((h.genus_before, h.genus_after), (Some(1), Some(0)));
+    assert_eq!(cut.report.genus, Some(0));
+    assert_eq!((h.air_bridges, h.tissue_pillars, h.reverted), (1, 0, false));
+    // At least the narrowest part of the gap between the tubes (x −1 … 1 mm =
+    // 9 pixels, |z| ≤ 0.25 mm = 3 pixels, over the bar's 3 slices) and less
+    // than the whole bar between the circles.
+    assert!(h.voxels_to_tissue >= 9 * 3 * 3 && h.voxels_to_tissue < 3 * 9 * 3 * 9, "{h:?}");
+    assert_eq!(h.voxels_to_air, 0);
+    // The volume falls by about the bar's: 2 × 2 × 3 mm³ = 12 mm³ (± its rounding).
+    let dv = plain.report.volume_mm3 - cut.report.volume_mm3;
+    assert!(dv > 6.0 && dv < 20.0, "{dv}");
+    // 1.5 mm: the bar is thicker, kept; nothing edited.
+    let kept = surface_from_stack(&st, 60.0, &with(1.5)).unwrap();
+    let h = kept.report.handles.as_ref().unwrap();
+    assert_eq!((h.genus_before, h.genus_after), (Some(1), Some(1)));
+    assert_eq!((h.air_bridges, h.voxels_to_tissue, h.voxels_to_air), (0, 0, 0));
+    assert_eq!(kept.report.triangles, plain.report.triangles);
+    // Without a bridge, 3 mm changes nothing (the tubes are 6 mm wide).
+    let tubes_only = tubes(40, Some(25), None);
+    let a = surface_from_stack(&tubes_only, 60.0, &with(3.0)).unwrap();
+    let b = surface_from_stack(&tubes_only, 60.0, &SurfaceParams::default()).unwrap();
+    let h = a.report.handles.as_ref().unwrap();
+    assert_eq!((h.genus_before, h.genus_after, h.air_bridges), (Some(0), Some(0), 0));
+    assert_eq!(a.report.triangles, b.report.triangles);
+    // A bad limit is refused.
+    assert!(matches!(
+        surface_from_stack(&st, 60.0, &with(-1.0)),
+        Err(SurfaceError::Param {
+            field: "remove_handles_mm",
+            ..
+        })
+    ));
 }
 
 #[test]

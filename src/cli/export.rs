@@ -39,6 +39,11 @@ pub struct ExportArgs {
     /// overrides the study's `[surface] target_triangles`).
     #[arg(long, value_name = "N")]
     pub target_triangles: Option<usize>,
+    /// Remove handles thinner than X mm (true size) before meshing: thin air
+    /// bridges cut, thin tissue pillars filled (overrides the study's
+    /// `[surface] remove_handles_mm`); the genus before and after is reported.
+    #[arg(long, value_name = "X")]
+    pub remove_handles_mm: Option<f64>,
     /// Print the surface report as JSON on stdout.
     #[arg(long)]
     pub json: bool,
@@ -147,6 +152,9 @@ pub fn run(global: &GlobalArgs, args: ExportArgs) -> anyhow::Result<()> {
     let mut params = study.params.surface.clone();
     if let Some(n) = args.target_triangles {
         params.target_triangles = Some(n);
+    }
+    if let Some(x) = args.remove_handles_mm {
+        params.remove_handles_mm = Some(x);
     }
     let o = export::export(&stack, ams, &params, &out, &opts)?;
     if args.json {

@@ -86,6 +86,7 @@ fn asset_extras(
         "volume_m3": report.volume_mm3 * 1e-9,
         "genus": report.genus,
         "decimation": report.decimation,
+        "handles": report.handles,
         "caps": report.caps.iter().map(|c| serde_json::json!({
             "patch": c.patch.name(),
             "slice": c.slice,
@@ -262,8 +263,18 @@ pub fn summary(o: &ExportOutcome) -> String {
             100.0 * d.volume_change
         )
     });
+    let handles = r.handles.as_ref().map_or(String::new(), |h| {
+        format!(
+            " (before removing handles < {} mm: {}; {} air bridges and {} tissue pillars cut{})",
+            h.max_size_mm,
+            h.genus_before.map_or("?".to_string(), |g| g.to_string()),
+            h.air_bridges,
+            h.tissue_pillars,
+            if h.reverted { ", undone" } else { "" }
+        )
+    });
     format!(
-        "surface: {} vertices, {} triangles{decimated}, genus {}, volume {:.0} mm³ (stack {:.0}, smoothing {:+.2} %, {} Taubin pairs), {} self-intersecting triangles; caps: {}; {:.1} s + {:.1} s writing",
+        "surface: {} vertices, {} triangles{decimated}, genus {}{handles}, volume {:.0} mm³ (stack {:.0}, smoothing {:+.2} %, {} Taubin pairs), {} self-intersecting triangles; caps: {}; {:.1} s + {:.1} s writing",
         r.vertices,
         r.triangles,
         r.genus.map_or("?".to_string(), |g| g.to_string()),

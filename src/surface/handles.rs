@@ -83,14 +83,17 @@ fn offsets(six: bool) -> Vec<[i64; 3]> {
     o
 }
 
-/// Per-slice opening of `s` (axis 1 = slices) with a disc of radius `r` pixels.
+/// Per-slice opening of `s` (axis 1 = slices) with a disc of radius `r`
+/// pixels: erosion by `r`, then dilation by `r + ½` pixel, so that the
+/// pixel staircase of a smooth boundary is not left over as thin parts.
 fn open_per_slice(s: &Array3<bool>, r: f64) -> Array3<bool> {
     let far = 1e6;
     let outside = s.mapv(|b| !b);
     let d_out = squared_edt(&outside, [1.0, far, 1.0]);
     let eroded = d_out.mapv(|d| d > r * r);
     let d_er = squared_edt(&eroded, [1.0, far, 1.0]);
-    let mut o = d_er.mapv(|d| d <= r * r);
+    let rd = r + 0.5;
+    let mut o = d_er.mapv(|d| d <= rd * rd);
     o.zip_mut_with(s, |a, &b| *a = *a && b);
     o
 }

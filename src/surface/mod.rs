@@ -91,6 +91,10 @@ pub struct SurfaceParams {
     /// Decimate the surface to at most this many triangles (quadric edge
     /// collapse, [`decimate`]); `None` = keep the full resolution.
     pub target_triangles: Option<usize>,
+    /// Remove handles thinner than this, true-size mm ([`handles`]: thin
+    /// air bridges cut, thin tissue pillars filled, on the stack before
+    /// meshing); `None` = keep every handle (the genus is reported).
+    pub remove_handles_mm: Option<f64>,
 }
 
 impl Default for SurfaceParams {
@@ -108,6 +112,7 @@ impl Default for SurfaceParams {
             distance_clamp_mm: 5.0,
             field_step: 1,
             target_triangles: None,
+            remove_handles_mm: None,
         }
     }
 }
@@ -181,6 +186,11 @@ impl SurfaceParams {
             && t < 100
         {
             return bad("target_triangles", format!("{t} must be ≥ 100"));
+        }
+        if let Some(x) = self.remove_handles_mm
+            && !(x.is_finite() && x > 0.0)
+        {
+            return bad("remove_handles_mm", format!("{x} must be > 0"));
         }
         if !(self.distance_clamp_mm.is_finite() && self.distance_clamp_mm > 0.0) {
             return bad(
@@ -376,6 +386,8 @@ pub struct SurfaceReport {
     pub genus: Option<u64>,
     /// What decimation did (`None`: not asked for).
     pub decimation: Option<decimate::DecimationReport>,
+    /// What handle removal did (`None`: not asked for).
+    pub handles: Option<handles::HandleReport>,
     /// The caps.
     pub caps: Vec<CapReport>,
     /// A point deep inside the airway (the deepest pixel of the signed
@@ -535,13 +547,122 @@ fn tri_area(v: &[[f64; 3]], t: [u32; 3]) -> f64 {
 }
 
 /// The CFD surface of `stack` (normalised frame) shown at true size
-/// `ams_choana_mm` (see the module docs for the steps).
+/// `ams_choana_mm` (see the module docs for the steps). With
+/// [`SurfaceParams::remove_handles_mm`] the stack is first edited by
+/// [`handles::remove_handles`]; when the edited surface's genus is not
+/// below the unedited one's (or it cannot be built) the edit is undone
+/// (reported, with a warning).
 pub fn surface_from_stack(
     stack: &SliceStack,
     ams_choana_mm: f64,
     params: &SurfaceParams,
 ) -> Result<CfdSurface, SurfaceError> {
     params.validate()?;
+    let Some(x) = params.remove_handles_mm else {
+        return build(stack, ams_choana_mm, params);
+    };
+    if !(ams_choana_mm.is_finite() && ams_choana_mm > 0.0) || stack.is_empty() {
+        return build(stack, ams_choana_mm, params);
+    }
+    let k = ams_choana_mm / crate::align::transform::NORMALISED_AMS_CHOANA_MM;
+    let (i_in, i_out) = cut_slices(stack, params)?;
+    let genus_before = raw_genus(stack, i_in, i_out, k, params)?;
+    let size_px = x / k / stack.pixel_mm;
+    let along_y = (handles::MAX_EXTENT_FACTOR * x / k / stack.spacing_mm).max(1.0);
+    let max_extent = [
+        handles::MAX_EXTENT_FACTOR * size_px,
+        along_y,
+        handles::MAX_EXTENT_FACTOR * size_px,
+    ];
+    let mut edited = stack.clone();
+    let (air, tissue, to_t, to_a, thin) =
+        handles::remove_handles(&mut edited.classes, i_in, i_out, size_px, max_extent);
+    let mut report = handles::HandleReport {
+        max_size_mm: x,
+        genus_before,
+        genus_after: genus_before,
+        air_bridges: air,
+        tissue_pillars: tissue,
+        voxels_to_tissue: to_t,
+        voxels_to_air: to_a,
+        thin_components: thin,
+        reverted: false,
+    };
+    let mut s = if air + tissue == 0 {
+        build(stack, ams_choana_mm, params)?
+    } else {
+        match build(&edited, ams_choana_mm, params) {
+            Ok(s)
+                if matches!((s.report.genus, genus_before), (Some(a), Some(b)) if a < b) =>
+            {
+                s
+            }
+            other => {
+                let why = match other {
+                    Ok(s) => format!(
+                        "the genus went from {} to {}",
+                        genus_before.map_or("?".into(), |g| g.to_string()),
+                        s.report.genus.map_or("?".into(), |g| g.to_string())
+                    ),
+                    Err(e) => e.to_string(),
+                };
+                let mut s = build(stack, ams_choana_mm, params)?;
+                report.reverted = true;
+                s.report.warnings.push(format!(
+                    "handle removal below {x} mm undone ({air} air bridges, {tissue} tissue \
+                     pillars cut): {why}"
+                ));
+                s
+            }
+        }
+    };
+    report.genus_after = s.report.genus;
+    s.report.handles = Some(report);
+    Ok(s)
+}
+
+/// Genus of the largest component of the unsmoothed iso-surface (the
+/// topology the finished surface has).
+fn raw_genus(
+    stack: &SliceStack,
+    i_in: usize,
+    i_out: usize,
+    k: f64,
+    params: &SurfaceParams,
+) -> Result<Option<u64>, SurfaceError> {
+    let full = field::signed_distance(stack, i_in, i_out, k, params.distance_clamp_mm);
+    let step = params.field_step;
+    let values = full.slice(ndarray::s![..;step, .., ..;step]).to_owned();
+    drop(full);
+    let p = stack.pixel_mm * k * step as f64;
+    let g = Geometry::from_spacing([p, stack.spacing_mm * k, p], [0.0; 3]).map_err(|e| {
+        SurfaceError::Param {
+            field: "stack",
+            message: e.to_string(),
+        }
+    })?;
+    let raw = marching::iso_surface_padded(&values, &g, 0.0, [0.5, 0.0, 0.5])?;
+    let (comp, n) = check::components(raw.vertices().len(), raw.faces());
+    let mut count = vec![0usize; n];
+    for &c in &comp {
+        count[c] += 1;
+    }
+    let big = (0..n).max_by_key(|&c| count[c]).unwrap_or(0);
+    let faces: Vec<[u32; 3]> = raw
+        .faces()
+        .iter()
+        .zip(&comp)
+        .filter(|(_, c)| **c == big)
+        .map(|(f, _)| *f)
+        .collect();
+    Ok(check::genus(&faces))
+}
+
+fn build(
+    stack: &SliceStack,
+    ams_choana_mm: f64,
+    params: &SurfaceParams,
+) -> Result<CfdSurface, SurfaceError> {
     if !(ams_choana_mm.is_finite() && ams_choana_mm > 0.0) {
         return Err(SurfaceError::Param {
             field: "ams_choana_mm",
@@ -941,6 +1062,7 @@ pub fn surface_from_stack(
             None
         },
         decimation,
+        handles: None,
         caps,
         inside_point_mm: [inside.x, inside.y, inside.z],
         inside_point_depth_mm: best.0,
