@@ -176,7 +176,10 @@ fn handles_thinner_than_the_limit_are_cut_thicker_ones_kept() {
     // At least the narrowest part of the gap between the tubes (x −1 … 1 mm =
     // 9 pixels, |z| ≤ 0.25 mm = 3 pixels, over the bar's 3 slices) and less
     // than the whole bar between the circles.
-    assert!(h.voxels_to_tissue >= 9 * 3 * 3 && h.voxels_to_tissue < 3 * 9 * 3 * 9, "{h:?}");
+    assert!(
+        h.voxels_to_tissue >= 9 * 3 * 3 && h.voxels_to_tissue < 3 * 9 * 3 * 9,
+        "{h:?}"
+    );
     assert_eq!(h.voxels_to_air, 0);
     // The volume falls by about the bar's: 2 × 2 × 3 mm³ = 12 mm³ (± its rounding).
     let dv = plain.report.volume_mm3 - cut.report.volume_mm3;
@@ -185,14 +188,20 @@ fn handles_thinner_than_the_limit_are_cut_thicker_ones_kept() {
     let kept = surface_from_stack(&st, 60.0, &with(1.5)).unwrap();
     let h = kept.report.handles.as_ref().unwrap();
     assert_eq!((h.genus_before, h.genus_after), (Some(1), Some(1)));
-    assert_eq!((h.air_bridges, h.voxels_to_tissue, h.voxels_to_air), (0, 0, 0));
+    assert_eq!(
+        (h.air_bridges, h.voxels_to_tissue, h.voxels_to_air),
+        (0, 0, 0)
+    );
     assert_eq!(kept.report.triangles, plain.report.triangles);
     // Without a bridge, 3 mm changes nothing (the tubes are 6 mm wide).
     let tubes_only = tubes(40, Some(25), None);
     let a = surface_from_stack(&tubes_only, 60.0, &with(3.0)).unwrap();
     let b = surface_from_stack(&tubes_only, 60.0, &SurfaceParams::default()).unwrap();
     let h = a.report.handles.as_ref().unwrap();
-    assert_eq!((h.genus_before, h.genus_after, h.air_bridges), (Some(0), Some(0), 0));
+    assert_eq!(
+        (h.genus_before, h.genus_after, h.air_bridges),
+        (Some(0), Some(0), 0)
+    );
     assert_eq!(a.report.triangles, b.report.triangles);
     // A bad limit is refused.
     assert!(matches!(
@@ -570,7 +579,12 @@ fn point_triangle_distance(p: [f64; 3], t: [[f64; 3]; 3]) -> f64 {
 /// (max, mean) over the vertices of `from` of the distance to the surface
 /// `to` (triangles binned on a grid of `cell` mm; distances beyond `cell`
 /// are reported as `cell`, enough for a bound).
-fn one_sided_hausdorff(from: &[[f64; 3]], to_v: &[[f64; 3]], to_f: &[[u32; 3]], cell: f64) -> (f64, f64) {
+fn one_sided_hausdorff(
+    from: &[[f64; 3]],
+    to_v: &[[f64; 3]],
+    to_f: &[[u32; 3]],
+    cell: f64,
+) -> (f64, f64) {
     use std::collections::HashMap;
     let key = |p: [f64; 3]| p.map(|c| (c / cell).floor() as i64);
     let mut grid: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
@@ -627,7 +641,10 @@ fn decimation_reaches_the_target_closed_with_planar_shared_caps_volume_and_shape
     let secs = t.elapsed().as_secs_f64();
     let r = &s.report;
     let d = r.decimation.as_ref().unwrap();
-    eprintln!("decimation {n} → {} triangles in {secs:.2} s: {d:?}", r.triangles);
+    eprintln!(
+        "decimation {n} → {} triangles in {secs:.2} s: {d:?}",
+        r.triangles
+    );
     assert!(n > 8 * target, "{n}");
     assert_eq!(d.triangles_before, n);
     assert_eq!(d.triangles_after, r.triangles);
@@ -647,13 +664,19 @@ fn decimation_reaches_the_target_closed_with_planar_shared_caps_volume_and_shape
     );
     // Volume within 2 % of the full-resolution surface (in fact far closer).
     let dv = r.volume_mm3 / full.report.volume_mm3 - 1.0;
-    assert!(dv.abs() < 0.02 && (dv - d.volume_change).abs() < 1e-9, "{dv}");
+    assert!(
+        dv.abs() < 0.02 && (dv - d.volume_change).abs() < 1e-9,
+        "{dv}"
+    );
     // Caps exactly on their planes, areas within 3 % of the full surface's.
     for (c, cf) in r.caps.iter().zip(&full.report.caps) {
         assert_eq!(c.patch, cf.patch);
         assert!(c.planarity_mm < 1e-9, "{c:?}");
         assert!(c.triangles < cf.triangles / 2, "{c:?} vs {cf:?}");
-        assert!((c.area_mm2 / cf.area_mm2 - 1.0).abs() < 0.03, "{c:?} vs {cf:?}");
+        assert!(
+            (c.area_mm2 / cf.area_mm2 - 1.0).abs() < 0.03,
+            "{c:?} vs {cf:?}"
+        );
         for t in s.patch_faces(c.patch) {
             for i in t {
                 assert_eq!(s.mesh.vertices()[i as usize][1], c.y_mm);
@@ -676,7 +699,10 @@ fn decimation_reaches_the_target_closed_with_planar_shared_caps_volume_and_shape
     let planes: Vec<f64> = r.caps.iter().map(|c| c.y_mm).collect();
     for t in s.patch_faces(Patch::Wall) {
         let y = t.map(|i| s.mesh.vertices()[i as usize][1]);
-        assert!(!(planes.contains(&y[0]) && y[0] == y[1] && y[1] == y[2]), "{t:?}");
+        assert!(
+            !(planes.contains(&y[0]) && y[0] == y[1] && y[1] == y[2]),
+            "{t:?}"
+        );
     }
     // Shape: symmetric Hausdorff (all vertices) to the full-resolution surface.
     let (m1, a1) = one_sided_hausdorff(
@@ -685,13 +711,11 @@ fn decimation_reaches_the_target_closed_with_planar_shared_caps_volume_and_shape
         full.mesh.faces(),
         1.0,
     );
-    let (m2, a2) = one_sided_hausdorff(
-        full.mesh.vertices(),
-        s.mesh.vertices(),
-        s.mesh.faces(),
-        1.0,
+    let (m2, a2) =
+        one_sided_hausdorff(full.mesh.vertices(), s.mesh.vertices(), s.mesh.faces(), 1.0);
+    eprintln!(
+        "Hausdorff decimated→full max {m1:.4} mean {a1:.4}; full→decimated max {m2:.4} mean {a2:.4} mm"
     );
-    eprintln!("Hausdorff decimated→full max {m1:.4} mean {a1:.4}; full→decimated max {m2:.4} mean {a2:.4} mm");
     assert!(m1.max(m2) < 0.1 && a1.max(a2) < 0.02, "{m1} {a1} {m2} {a2}");
     // Asking for more triangles than there are changes nothing.
     let same = surface_from_stack(

@@ -3,8 +3,9 @@
 # self-intersections, volume, Hausdorff to the unsmoothed marching cubes of
 # the stack, caps), the Khronos glTF validator (npm gltf-validator) and
 # OpenFOAM from Debian (blockMesh, snappyHexMesh, checkMesh) — on the demo
-# average (target/ci-demo, written by the demo step) and two real NasalSeg
-# subjects exported here. Prints the time of each part.
+# average (target/ci-demo, written by the demo step), the same average
+# exported at full resolution and decimated to 100 000 triangles, and two
+# real NasalSeg subjects exported here. Prints the time of each part.
 set -euo pipefail
 t0=$(date +%s)
 lap() { echo "--- $1: $(( $(date +%s) - t0 )) s"; }
@@ -33,8 +34,13 @@ for id in P001 P044; do
   "$bin" -q export analyses/ci/surface_real.toml --subject "$id" --out "$work" --json > "$work.$id.json"
 done
 lap "export of 2 real subjects"
+mkdir -p "$work/demo100k/stacks"
+cp target/ci-demo/stacks/average.nrrd "$work/demo100k/stacks/"
+"$bin" -q export analyses/ci/surface_demo_decimated.toml --out "$work/demo100k" --json > "$work.demo100k.json"
+lap "export of the demo average decimated to 100 000 triangles"
 NODE_PATH=target/ci-npm/node_modules "$venv/bin/python" analyses/ci/surface_check.py \
   --case "demo_average:target/ci-demo/meshes/average.glb:target/ci-demo/stacks/average.nrrd" \
+  --case "demo_average_100k:$work/demo100k/meshes/average.glb:$work/demo100k/stacks/average.nrrd" \
   --case "P001:$work/meshes/P001.glb:$work/stacks/subjects/P001.nrrd" \
   --case "P044:$work/meshes/P044.glb:$work/stacks/subjects/P044.nrrd" \
   --validator "node analyses/ci/gltf_validate.js" \

@@ -18,9 +18,11 @@ For every case (a folder with meshes/NAME.glb and the stack it was made from):
     cross-section there (pixel components of the cut slice, side by majority
     class 1 = right / 2 = left, otherwise the sign of x);
   * the glTF validator (node script gltf_validate.js) reports no errors;
-  * optionally, OpenFOAM on one case: blockMesh, snappyHexMesh -overwrite,
-    checkMesh says `Mesh OK.`, and constant/polyMesh/boundary holds the four
-    patches with non-zero faces.
+  * optionally, OpenFOAM on one case: constant/triSurface holds one STL per
+    patch (wall.stl, inlet_right.stl, inlet_left.stl, outlet.stl, one solid
+    each, in metres) and snappyHexMeshDict names each as a geometry; then
+    blockMesh, snappyHexMesh -overwrite, checkMesh says `Mesh OK.`, and
+    constant/polyMesh/boundary holds the four patches with non-zero faces.
 Prints one line of numbers per check; exits 1 when any check fails.
 """
 import argparse
@@ -269,6 +271,17 @@ def run_openfoam(case, work, results):
     shutil.copytree(case, dst)
     env = dict(os.environ)
     r = {"case": case}
+    tri = os.path.join(dst, "constant", "triSurface")
+    stls = sorted(os.listdir(tri))
+    check(stls == sorted(p + ".stl" for p in PATCHES), f"triSurface files {stls}")
+    snappy = open(os.path.join(dst, "system", "snappyHexMeshDict")).read()
+    for p in PATCHES:
+        text = open(os.path.join(tri, p + ".stl")).read()
+        solids = re.findall(r"^solid (\S+)", text, re.M)
+        xyz = np.array([list(map(float, l.split()[1:4])) for l in text.splitlines() if l.strip().startswith("vertex")])
+        r[p + "_stl_triangles"] = len(xyz) // 3
+        check(solids == [p] and len(xyz) > 0 and np.abs(xyz).max() < 1.0, f"{p}.stl: solids {solids}, {len(xyz) // 3} triangles, max |coordinate| {np.abs(xyz).max():.4f} m")
+        check(re.search(re.escape(p) + r"\.stl\s*\{\s*type triSurfaceMesh;\s*name " + re.escape(p) + ";", snappy) is not None, f"snappyHexMeshDict geometry {p}.stl")
     for cmd in (["blockMesh"], ["snappyHexMesh", "-overwrite"], ["checkMesh"]):
         t0 = time.time()
         log = os.path.join(dst, "log." + cmd[0])

@@ -184,8 +184,15 @@ mod tests {
             "{block}"
         );
         let snappy = &files[3].1;
-        assert!(snappy.contains("    wall.stl\n    {\n        type triSurfaceMesh;\n        name wall;"));
-        assert!(snappy.contains("    outlet.stl\n    {\n        type triSurfaceMesh;\n        name outlet;"));
+        assert!(
+            snappy
+                .contains("    wall.stl\n    {\n        type triSurfaceMesh;\n        name wall;")
+        );
+        assert!(
+            snappy.contains(
+                "    outlet.stl\n    {\n        type triSurfaceMesh;\n        name outlet;"
+            )
+        );
         assert!(!snappy.contains("airway.stl") && !snappy.contains("        regions\n"));
         assert!(snappy.contains("patchInfo { type wall; }"));
         assert!(snappy.contains("patchInfo { type patch; }"));

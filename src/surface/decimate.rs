@@ -127,7 +127,9 @@ impl Quadric {
     fn eval(&self, p: [f64; 3]) -> f64 {
         let q = &self.0;
         let [x, y, z] = p;
-        (q[0] * x * x + q[3] * y * y + q[5] * z * z
+        (q[0] * x * x
+            + q[3] * y * y
+            + q[5] * z * z
             + 2.0 * (q[1] * x * y + q[2] * x * z + q[4] * y * z)
             + 2.0 * (q[6] * x + q[7] * y + q[8] * z)
             + q[9])
@@ -375,10 +377,7 @@ impl State<'_> {
             return false;
         }
         // Link condition within each patch of a rim edge.
-        let (l0, l1) = (
-            self.labels[ef[0] as usize],
-            self.labels[ef[1] as usize],
-        );
+        let (l0, l1) = (self.labels[ef[0] as usize], self.labels[ef[1] as usize]);
         if l0 != l1 {
             for (l, f) in [(l0, ef[0]), (l1, ef[1])] {
                 let a = self.neighbours(k, Some(l));
@@ -746,8 +745,11 @@ mod tests {
         // Distance² to the three planes at the origin: 1 + 4 + 9.
         assert!((q.eval([0.0; 3]) - 14.0).abs() < 1e-12);
         // Two planes only: singular, no optimum; on y = 2 the x–z optimum exists.
-        let two = Quadric::plane([1.0, 0.0, 0.0], -1.0, 1.0)
-            .sum(&Quadric::plane([0.0, 0.0, 1.0], 3.0, 1.0));
+        let two = Quadric::plane([1.0, 0.0, 0.0], -1.0, 1.0).sum(&Quadric::plane(
+            [0.0, 0.0, 1.0],
+            3.0,
+            1.0,
+        ));
         assert!(two.optimum().is_none());
         let p = two.optimum_on_y(2.0).unwrap();
         assert!((p[0] - 1.0).abs() < 1e-12 && p[1] == 2.0 && (p[2] + 3.0).abs() < 1e-12);
@@ -757,9 +759,9 @@ mod tests {
     fn a_ball_decimates_to_the_target_closed_with_its_volume() {
         let g = Geometry::from_spacing([0.5; 3], [0.0; 3]).unwrap();
         let vol = Array3::from_shape_fn((41, 41, 41), |(i, j, k)| {
-            let d = ((i as f64 - 20.0).powi(2) + (j as f64 - 20.0).powi(2)
-                + (k as f64 - 20.0).powi(2))
-            .sqrt();
+            let d =
+                ((i as f64 - 20.0).powi(2) + (j as f64 - 20.0).powi(2) + (k as f64 - 20.0).powi(2))
+                    .sqrt();
             16.0 - d
         });
         let m = iso_surface(&vol, &g, 0.0).unwrap();

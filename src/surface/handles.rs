@@ -298,7 +298,13 @@ pub fn remove_handles(
     classes
         .slice_mut(ndarray::s![.., first..=last, ..])
         .assign(&out);
-    (air_cut.len(), tissue_cut.len(), to_tissue, to_air, [n_air, n_tissue])
+    (
+        air_cut.len(),
+        tissue_cut.len(),
+        to_tissue,
+        to_air,
+        [n_air, n_tissue],
+    )
 }
 
 #[cfg(test)]

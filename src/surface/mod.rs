@@ -592,11 +592,7 @@ pub fn surface_from_stack(
         build(stack, ams_choana_mm, params)?
     } else {
         match build(&edited, ams_choana_mm, params) {
-            Ok(s)
-                if matches!((s.report.genus, genus_before), (Some(a), Some(b)) if a < b) =>
-            {
-                s
-            }
+            Ok(s) if matches!((s.report.genus, genus_before), (Some(a), Some(b)) if a < b) => s,
             other => {
                 let why = match other {
                     Ok(s) => format!(
@@ -914,11 +910,7 @@ fn build(
                 )));
             }
             decimation = Some(d.report);
-            let patches: Vec<Patch> = d
-                .labels
-                .iter()
-                .map(|&l| Patch::ALL[l as usize])
-                .collect();
+            let patches: Vec<Patch> = d.labels.iter().map(|&l| Patch::ALL[l as usize]).collect();
             (m, patches, d.self_intersecting)
         }
         _ => (mesh, patches, hits),
