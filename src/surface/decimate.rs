@@ -140,7 +140,7 @@ impl Quadric {
         let q = &self.0;
         let a = nalgebra::Matrix3::new(q[0], q[1], q[2], q[1], q[3], q[4], q[2], q[4], q[5]);
         let tr = q[0] + q[3] + q[5];
-        if !(tr > 0.0) || a.determinant().abs() < 1e-6 * tr * tr * tr {
+        if tr.is_nan() || tr <= 0.0 || a.determinant().abs() < 1e-6 * tr * tr * tr {
             return None;
         }
         let x = a.try_inverse()? * nalgebra::Vector3::new(-q[6], -q[7], -q[8]);
@@ -151,7 +151,7 @@ impl Quadric {
         let q = &self.0;
         let a = nalgebra::Matrix2::new(q[0], q[2], q[2], q[5]);
         let tr = q[0] + q[5];
-        if !(tr > 0.0) || a.determinant().abs() < 1e-6 * tr * tr {
+        if tr.is_nan() || tr <= 0.0 || a.determinant().abs() < 1e-6 * tr * tr {
             return None;
         }
         let rhs = nalgebra::Vector2::new(-(q[6] + q[1] * y0), -(q[8] + q[4] * y0));
