@@ -330,8 +330,10 @@ mod tests {
         let before = c.clone();
         let (air, tissue, to_t, to_a, _) = remove_handles(&mut c, 0, 9, 3.0, [40.0; 3]);
         assert_eq!((air, tissue, to_a), (1, 0, 0));
-        // The bar: 6 × 3 × 2 = 36 voxels.
-        assert_eq!(to_t, 36);
+        // The bar (x 8..14) less the pixel at each end that the dilation by
+        // r + ½ = 2 pixels from the blocks' eroded cores (x 3..7, 15..19)
+        // gives back: 4 × 3 × 2 = 24 voxels.
+        assert_eq!(to_t, 24);
         for j in 2..5 {
             assert_eq!(c[[11, j, 4]], 0);
         }
