@@ -346,6 +346,6 @@ mod tests {
         assert_eq!(d, before);
         // A bounding-box limit below the bar's length keeps it too.
         let mut e = before;
-        assert_eq!(remove_handles(&mut e, 0, 9, 3.0, [4.0, 40.0, 40.0]).0, 0);
+        assert_eq!(remove_handles(&mut e, 0, 9, 3.0, [3.0, 40.0, 40.0]).0, 0);
     }
 }
