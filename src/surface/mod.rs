@@ -2,6 +2,9 @@
 //! average, or any subject), with named inlet, outlet and wall patches.
 //!
 //! Steps ([`surface_from_stack`]):
+//! 0. **Handles** (optional, [`SurfaceParams::remove_handles_mm`]): thin
+//!    air bridges and tissue pillars cut on the stack ([`handles`]); kept
+//!    only when the genus of the surface falls.
 //! 1. **Cut planes.** The inlet plane (anterior) and the outlet plane
 //!    (nasopharynx end) are coronal planes on slices of the stack
 //!    ([`SurfaceParams::inlet_y_mm`], [`SurfaceParams::outlet_y_mm`]; by
