@@ -730,3 +730,68 @@ fn decimation_reaches_the_target_closed_with_planar_shared_caps_volume_and_shape
     assert_eq!(same.report.triangles, n);
     assert!(same.report.decimation.is_none());
 }
+
+#[test]
+fn export_cli_decimates_and_removes_handles_with_the_numbers_in_json_and_gltf_extras() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let st = tubes(40, Some(25), Some(8..11));
+    let stack = out.join("stacks/average.nrrd");
+    std::fs::create_dir_all(stack.parent().unwrap()).unwrap();
+    rhinomorph::pipeline::prepare::write_stack(&stack, &st, 60.0).unwrap();
+    let study = dir.path().join("s.toml");
+    std::fs::write(
+        &study,
+        format!(
+            "name = \"s\"\n[input]\nkind = \"labels\"\nlabels = [3, 4, 5]\n[[subjects]]\nfile = \"{}\"\n",
+            stack.display()
+        ),
+    )
+    .unwrap();
+    let o = common::bin()
+        .args(["-q", "export"])
+        .arg(&study)
+        .args([
+            "--target-triangles",
+            "3000",
+            "--remove-handles-mm",
+            "3",
+            "--json",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let n = r["triangles"].as_u64().unwrap();
+    assert!((2900..=3000).contains(&n), "{n}");
+    assert_eq!(r["decimation"]["triangles_after"], n);
+    assert!(r["decimation"]["triangles_before"].as_u64().unwrap() > 30_000);
+    assert_eq!(r["handles"]["genus_before"], 1);
+    assert_eq!(r["handles"]["genus_after"], 0);
+    assert_eq!(r["genus"], 0);
+    // The same numbers in the glTF asset extras.
+    // (GLB: 12-byte header, then the JSON chunk's length, type and text.)
+    let glb = std::fs::read(out.join("meshes/average.glb")).unwrap();
+    let len = u32::from_le_bytes(glb[12..16].try_into().unwrap()) as usize;
+    let doc: serde_json::Value = serde_json::from_slice(&glb[20..20 + len]).unwrap();
+    let extras = &doc["asset"]["extras"];
+    assert_eq!(extras["genus"], 0);
+    assert_eq!(extras["handles"]["genus_before"], 1);
+    assert_eq!(extras["decimation"]["triangles_after"], n);
+    assert_eq!(extras["params"]["target_triangles"], 3000);
+    // The OpenFOAM case holds the four patch STLs of the decimated surface.
+    let mut total = 0;
+    for p in Patch::ALL {
+        let f = out.join(format!(
+            "meshes/average_openfoam/constant/triSurface/{}.stl",
+            p.name()
+        ));
+        total += std::fs::read_to_string(f)
+            .unwrap()
+            .matches("endfacet")
+            .count() as u64;
+    }
+    assert_eq!(total, n);
+}
