@@ -153,6 +153,64 @@ fn a_bridge_between_the_tubes_is_one_handle() {
     let s = surface_from_stack(&st, 60.0, &SurfaceParams::default()).unwrap();
     assert!(s.report.defects.is_empty(), "{:?}", s.report.defects);
     assert_eq!(s.report.genus, Some(1));
+    assert!(s.report.handles.is_none());
+}
+
+#[test]
+fn handles_thinner_than_the_limit_are_cut_thicker_ones_kept() {
+    // The bar between the tubes is 2 mm thick (z) and 3 slices long (y).
+    let st = tubes(40, Some(25), Some(8..11));
+    let with = |x: f64| SurfaceParams {
+        remove_handles_mm: Some(x),
+        ..Default::default()
+    };
+    let plain = surface_from_stack(&st, 60.0, &SurfaceParams::default()).unwrap();
+    // 3 mm: the bar is a handle below the limit, cut; genus 1 → 0.
+    let cut = surface_from_stack(&st, 60.0, &with(3.0)).unwrap();
+    let h = cut.report.handles.as_ref().unwrap();
+    eprintln!("{h:?}");
+    assert!(cut.report.defects.is_empty(), "{:?}", cut.report.defects);
+    assert_eq!((h.genus_before, h.genus_after), (Some(1), Some(0)));
+    assert_eq!(cut.report.genus, Some(0));
+    assert_eq!((h.air_bridges, h.tissue_pillars, h.reverted), (1, 0, false));
+    // At least the narrowest part of the gap between the tubes (x −1 … 1 mm =
+    // 9 pixels, |z| ≤ 0.25 mm = 3 pixels, over the bar's 3 slices) and less
+    // than the whole bar between the circles.
+    assert!(
+        h.voxels_to_tissue >= 9 * 3 * 3 && h.voxels_to_tissue < 3 * 9 * 3 * 9,
+        "{h:?}"
+    );
+    assert_eq!(h.voxels_to_air, 0);
+    // The volume falls by about the bar's: 2 × 2 × 3 mm³ = 12 mm³ (± its rounding).
+    let dv = plain.report.volume_mm3 - cut.report.volume_mm3;
+    assert!(dv > 6.0 && dv < 20.0, "{dv}");
+    // 1.5 mm: the bar is thicker, kept; nothing edited.
+    let kept = surface_from_stack(&st, 60.0, &with(1.5)).unwrap();
+    let h = kept.report.handles.as_ref().unwrap();
+    assert_eq!((h.genus_before, h.genus_after), (Some(1), Some(1)));
+    assert_eq!(
+        (h.air_bridges, h.voxels_to_tissue, h.voxels_to_air),
+        (0, 0, 0)
+    );
+    assert_eq!(kept.report.triangles, plain.report.triangles);
+    // Without a bridge, 3 mm changes nothing (the tubes are 6 mm wide).
+    let tubes_only = tubes(40, Some(25), None);
+    let a = surface_from_stack(&tubes_only, 60.0, &with(3.0)).unwrap();
+    let b = surface_from_stack(&tubes_only, 60.0, &SurfaceParams::default()).unwrap();
+    let h = a.report.handles.as_ref().unwrap();
+    assert_eq!(
+        (h.genus_before, h.genus_after, h.air_bridges),
+        (Some(0), Some(0), 0)
+    );
+    assert_eq!(a.report.triangles, b.report.triangles);
+    // A bad limit is refused.
+    assert!(matches!(
+        surface_from_stack(&st, 60.0, &with(-1.0)),
+        Err(SurfaceError::Param {
+            field: "remove_handles_mm",
+            ..
+        })
+    ));
 }
 
 #[test]
@@ -272,19 +330,51 @@ fn glb_and_stl_read_back_with_the_same_vertices_bounds_and_triangles() {
     .unwrap();
     assert!(multi.topology().closed);
     assert_eq!(multi.faces().len(), m.faces().len());
-    // OpenFOAM case: the surface in metres with the four regions.
-    let foam = o.openfoam.join("constant/triSurface/airway.stl");
+    // OpenFOAM case: one STL per patch in metres, one solid each, together
+    // the closed surface (the rims shared).
+    assert!(!o.openfoam.join("constant/triSurface/airway.stl").exists());
+    let mut all = String::new();
+    let mut total = 0;
+    for patch in Patch::ALL {
+        let path = o
+            .openfoam
+            .join(format!("constant/triSurface/{}.stl", patch.name()));
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.starts_with(&format!("solid {}\n", patch.name())));
+        assert_eq!(text.matches("endsolid").count(), 1);
+        let f = read_mesh(
+            &path,
+            &MeshReadOptions {
+                units: Some(Units::M),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(f.faces().len(), o.surface.patch_faces(patch).len());
+        total += f.faces().len();
+        all.push_str(&text);
+    }
+    assert_eq!(total, m.faces().len());
+    let joined = dir.path().join("joined.stl");
+    std::fs::write(&joined, all).unwrap();
     let f = read_mesh(
-        &foam,
+        &joined,
         &MeshReadOptions {
             units: Some(Units::M),
             ..Default::default()
         },
     )
     .unwrap();
+    assert!(f.topology().closed, "{:?}", f.topology());
+    assert_eq!(f.vertices().len(), m.vertices().len());
     assert!((f.extent_mm()[1] - m.extent_mm()[1]).abs() < 1e-3);
     let snappy = std::fs::read_to_string(o.openfoam.join("system/snappyHexMeshDict")).unwrap();
-    assert!(snappy.contains("inlet_right { name inlet_right; }"));
+    for patch in Patch::ALL {
+        let n = patch.name();
+        assert!(snappy.contains(&format!(
+            "    {n}.stl\n    {{\n        type triSurfaceMesh;\n        name {n};\n    }}"
+        )));
+    }
     assert!(o.openfoam.join("system/blockMeshDict").is_file());
 }
 
@@ -448,4 +538,260 @@ fn export_cli_prepares_a_missing_subject_and_refuses_unknown_ones() {
         out.join("meshes/P044_openfoam/system/snappyHexMeshDict")
             .is_file()
     );
+}
+
+/// Distance from `p` to triangle `t` (Ericson, *Real-Time Collision
+/// Detection*, 5.1.5: closest point by Voronoi regions).
+fn point_triangle_distance(p: [f64; 3], t: [[f64; 3]; 3]) -> f64 {
+    use nalgebra::Vector3 as V;
+    let (p, a, b, c) = (V::from(p), V::from(t[0]), V::from(t[1]), V::from(t[2]));
+    let (ab, ac, ap) = (b - a, c - a, p - a);
+    let (d1, d2) = (ab.dot(&ap), ac.dot(&ap));
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return (p - a).norm();
+    }
+    let bp = p - b;
+    let (d3, d4) = (ab.dot(&bp), ac.dot(&bp));
+    if d3 >= 0.0 && d4 <= d3 {
+        return (p - b).norm();
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        return (p - (a + ab * (d1 / (d1 - d3)))).norm();
+    }
+    let cp = p - c;
+    let (d5, d6) = (ab.dot(&cp), ac.dot(&cp));
+    if d6 >= 0.0 && d5 <= d6 {
+        return (p - c).norm();
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        return (p - (a + ac * (d2 / (d2 - d6)))).norm();
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        return (p - (b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6))))).norm();
+    }
+    let denom = 1.0 / (va + vb + vc);
+    (p - (a + ab * (vb * denom) + ac * (vc * denom))).norm()
+}
+
+/// (max, mean) over the vertices of `from` of the distance to the surface
+/// `to` (triangles binned on a grid of `cell` mm; distances beyond `cell`
+/// are reported as `cell`, enough for a bound).
+fn one_sided_hausdorff(
+    from: &[[f64; 3]],
+    to_v: &[[f64; 3]],
+    to_f: &[[u32; 3]],
+    cell: f64,
+) -> (f64, f64) {
+    use std::collections::HashMap;
+    let key = |p: [f64; 3]| p.map(|c| (c / cell).floor() as i64);
+    let mut grid: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
+    for (f, t) in to_f.iter().enumerate() {
+        let p = t.map(|i| to_v[i as usize]);
+        let lo = key([0, 1, 2].map(|a| p[0][a].min(p[1][a]).min(p[2][a])));
+        let hi = key([0, 1, 2].map(|a| p[0][a].max(p[1][a]).max(p[2][a])));
+        for i in lo[0]..=hi[0] {
+            for j in lo[1]..=hi[1] {
+                for k in lo[2]..=hi[2] {
+                    grid.entry([i, j, k]).or_default().push(f);
+                }
+            }
+        }
+    }
+    let (mut max, mut sum) = (0.0f64, 0.0);
+    for &p in from {
+        let c = key(p);
+        let mut d = cell;
+        for i in -1..=1 {
+            for j in -1..=1 {
+                for k in -1..=1 {
+                    if let Some(list) = grid.get(&[c[0] + i, c[1] + j, c[2] + k]) {
+                        for &f in list {
+                            let t = to_f[f].map(|x| to_v[x as usize]);
+                            d = d.min(point_triangle_distance(p, t));
+                        }
+                    }
+                }
+            }
+        }
+        max = max.max(d);
+        sum += d;
+    }
+    (max, sum / from.len() as f64)
+}
+
+#[test]
+fn decimation_reaches_the_target_closed_with_planar_shared_caps_volume_and_shape() {
+    let st = tubes(40, Some(25), None);
+    let full = surface_from_stack(&st, 48.0, &SurfaceParams::default()).unwrap();
+    let n = full.report.triangles;
+    let target = 4000;
+    let t = std::time::Instant::now();
+    let s = surface_from_stack(
+        &st,
+        48.0,
+        &SurfaceParams {
+            target_triangles: Some(target),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let secs = t.elapsed().as_secs_f64();
+    let r = &s.report;
+    let d = r.decimation.as_ref().unwrap();
+    eprintln!(
+        "decimation {n} → {} triangles in {secs:.2} s: {d:?}",
+        r.triangles
+    );
+    assert!(n > 8 * target, "{n}");
+    assert_eq!(d.triangles_before, n);
+    assert_eq!(d.triangles_after, r.triangles);
+    assert!(
+        r.triangles <= target && r.triangles as f64 >= 0.97 * target as f64,
+        "{} triangles for a target of {target}",
+        r.triangles
+    );
+    // Closed, oriented, one component, genus 0, no intersections.
+    assert!(r.defects.is_empty(), "{:?}", r.defects);
+    assert!(r.topology.closed && r.topology.consistently_oriented);
+    assert_eq!((r.components, r.genus), (1, Some(0)));
+    assert_eq!(r.self_intersecting_faces, 0);
+    assert_eq!(
+        rhinomorph::surface::check::self_intersecting_faces(s.mesh.vertices(), s.mesh.faces()),
+        Vec::<usize>::new()
+    );
+    // Volume within 2 % of the full-resolution surface (in fact far closer).
+    let dv = r.volume_mm3 / full.report.volume_mm3 - 1.0;
+    assert!(
+        dv.abs() < 0.02 && (dv - d.volume_change).abs() < 1e-9,
+        "{dv}"
+    );
+    // Caps exactly on their planes, areas within 3 % of the full surface's.
+    for (c, cf) in r.caps.iter().zip(&full.report.caps) {
+        assert_eq!(c.patch, cf.patch);
+        assert!(c.planarity_mm < 1e-9, "{c:?}");
+        assert!(c.triangles < cf.triangles / 2, "{c:?} vs {cf:?}");
+        assert!(
+            (c.area_mm2 / cf.area_mm2 - 1.0).abs() < 0.03,
+            "{c:?} vs {cf:?}"
+        );
+        for t in s.patch_faces(c.patch) {
+            for i in t {
+                assert_eq!(s.mesh.vertices()[i as usize][1], c.y_mm);
+            }
+        }
+    }
+    // Rims shared: every vertex of a cap's rim is a wall vertex too, and no
+    // wall triangle lies flat on a cap plane.
+    let wall: std::collections::HashSet<u32> = s
+        .patch_faces(Patch::Wall)
+        .iter()
+        .flatten()
+        .copied()
+        .collect();
+    for patch in [Patch::InletRight, Patch::InletLeft, Patch::Outlet] {
+        let cap: std::collections::HashSet<u32> =
+            s.patch_faces(patch).iter().flatten().copied().collect();
+        assert!(cap.intersection(&wall).count() >= 10, "{patch:?}");
+    }
+    let planes: Vec<f64> = r.caps.iter().map(|c| c.y_mm).collect();
+    for t in s.patch_faces(Patch::Wall) {
+        let y = t.map(|i| s.mesh.vertices()[i as usize][1]);
+        assert!(
+            !(planes.contains(&y[0]) && y[0] == y[1] && y[1] == y[2]),
+            "{t:?}"
+        );
+    }
+    // Shape: symmetric Hausdorff (all vertices) to the full-resolution surface.
+    let (m1, a1) = one_sided_hausdorff(
+        s.mesh.vertices(),
+        full.mesh.vertices(),
+        full.mesh.faces(),
+        1.0,
+    );
+    let (m2, a2) =
+        one_sided_hausdorff(full.mesh.vertices(), s.mesh.vertices(), s.mesh.faces(), 1.0);
+    eprintln!(
+        "Hausdorff decimated→full max {m1:.4} mean {a1:.4}; full→decimated max {m2:.4} mean {a2:.4} mm"
+    );
+    assert!(m1.max(m2) < 0.1 && a1.max(a2) < 0.02, "{m1} {a1} {m2} {a2}");
+    // Asking for more triangles than there are changes nothing.
+    let same = surface_from_stack(
+        &st,
+        48.0,
+        &SurfaceParams {
+            target_triangles: Some(10 * n),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(same.report.triangles, n);
+    assert!(same.report.decimation.is_none());
+}
+
+#[test]
+fn export_cli_decimates_and_removes_handles_with_the_numbers_in_json_and_gltf_extras() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let st = tubes(40, Some(25), Some(8..11));
+    let stack = out.join("stacks/average.nrrd");
+    std::fs::create_dir_all(stack.parent().unwrap()).unwrap();
+    rhinomorph::pipeline::prepare::write_stack(&stack, &st, 60.0).unwrap();
+    let study = dir.path().join("s.toml");
+    std::fs::write(
+        &study,
+        format!(
+            "name = \"s\"\n[input]\nkind = \"labels\"\nlabels = [3, 4, 5]\n[[subjects]]\nfile = \"{}\"\n",
+            stack.display()
+        ),
+    )
+    .unwrap();
+    let o = common::bin()
+        .args(["-q", "export"])
+        .arg(&study)
+        .args([
+            "--target-triangles",
+            "3000",
+            "--remove-handles-mm",
+            "3",
+            "--json",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let n = r["triangles"].as_u64().unwrap();
+    assert!((2900..=3000).contains(&n), "{n}");
+    assert_eq!(r["decimation"]["triangles_after"], n);
+    assert!(r["decimation"]["triangles_before"].as_u64().unwrap() > 30_000);
+    assert_eq!(r["handles"]["genus_before"], 1);
+    assert_eq!(r["handles"]["genus_after"], 0);
+    assert_eq!(r["genus"], 0);
+    // The same numbers in the glTF asset extras.
+    // (GLB: 12-byte header, then the JSON chunk's length, type and text.)
+    let glb = std::fs::read(out.join("meshes/average.glb")).unwrap();
+    let len = u32::from_le_bytes(glb[12..16].try_into().unwrap()) as usize;
+    let doc: serde_json::Value = serde_json::from_slice(&glb[20..20 + len]).unwrap();
+    let extras = &doc["asset"]["extras"];
+    assert_eq!(extras["genus"], 0);
+    assert_eq!(extras["handles"]["genus_before"], 1);
+    assert_eq!(extras["decimation"]["triangles_after"], n);
+    assert_eq!(extras["params"]["target_triangles"], 3000);
+    // The OpenFOAM case holds the four patch STLs of the decimated surface.
+    let mut total = 0;
+    for p in Patch::ALL {
+        let f = out.join(format!(
+            "meshes/average_openfoam/constant/triSurface/{}.stl",
+            p.name()
+        ));
+        total += std::fs::read_to_string(f)
+            .unwrap()
+            .matches("endfacet")
+            .count() as u64;
+    }
+    assert_eq!(total, n);
 }

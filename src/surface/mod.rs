@@ -2,6 +2,9 @@
 //! average, or any subject), with named inlet, outlet and wall patches.
 //!
 //! Steps ([`surface_from_stack`]):
+//! 0. **Handles** (optional, [`SurfaceParams::remove_handles_mm`]): thin
+//!    air bridges and tissue pillars cut on the stack ([`handles`]); kept
+//!    only when the genus of the surface falls.
 //! 1. **Cut planes.** The inlet plane (anterior) and the outlet plane
 //!    (nasopharynx end) are coronal planes on slices of the stack
 //!    ([`SurfaceParams::inlet_y_mm`], [`SurfaceParams::outlet_y_mm`]; by
@@ -29,17 +32,20 @@
 //!    side of the stack's pixel component under them: classes 1 right,
 //!    2 left, otherwise the sign of x) into `inlet_right` and `inlet_left`;
 //!    cap triangles on the outlet plane are `outlet`; the rest is `wall`.
-//! 7. **Checks** reported ([`SurfaceReport`]): closed, consistently
+//! 7. **Decimation** (optional, [`SurfaceParams::target_triangles`]):
+//!    quadric edge collapse ([`decimate`]) that keeps the caps on their
+//!    planes, the patch rims shared and the mesh a closed 2-manifold
+//!    without self-intersections.
+//! 8. **Checks** reported ([`SurfaceReport`]): closed, consistently
 //!    outward, 2-manifold, self-intersections, genus, volume against the
 //!    stack's voxel volume, cap planarity and area against the stack's
 //!    cross-section; failures are listed in [`SurfaceReport::defects`] (the
 //!    caller refuses to write a defective mesh unless told to).
 //!
-//! Not done: decimation to a target triangle count and handle removal (the
-//! genus is reported only).
-
 pub mod check;
+pub mod decimate;
 pub mod field;
+pub mod handles;
 pub mod marching;
 pub mod smooth;
 
@@ -85,6 +91,13 @@ pub struct SurfaceParams {
     /// features of one or two pixels at odd pixel positions are lost:
     /// NasalSeg P044 measured 1.0 mm from its stack at 2 against 0.55 mm at 1).
     pub field_step: usize,
+    /// Decimate the surface to at most this many triangles (quadric edge
+    /// collapse, [`decimate`]); `None` = keep the full resolution.
+    pub target_triangles: Option<usize>,
+    /// Remove handles thinner than this, true-size mm ([`handles`]: thin
+    /// air bridges cut, thin tissue pillars filled, on the stack before
+    /// meshing); `None` = keep every handle (the genus is reported).
+    pub remove_handles_mm: Option<f64>,
 }
 
 impl Default for SurfaceParams {
@@ -101,6 +114,8 @@ impl Default for SurfaceParams {
             min_component_fraction: 0.01,
             distance_clamp_mm: 5.0,
             field_step: 1,
+            target_triangles: None,
+            remove_handles_mm: None,
         }
     }
 }
@@ -169,6 +184,16 @@ impl SurfaceParams {
         }
         if !(1..=8).contains(&self.field_step) {
             return bad("field_step", format!("{} must be 1 … 8", self.field_step));
+        }
+        if let Some(t) = self.target_triangles
+            && t < 100
+        {
+            return bad("target_triangles", format!("{t} must be ≥ 100"));
+        }
+        if let Some(x) = self.remove_handles_mm
+            && !(x.is_finite() && x > 0.0)
+        {
+            return bad("remove_handles_mm", format!("{x} must be > 0"));
         }
         if !(self.distance_clamp_mm.is_finite() && self.distance_clamp_mm > 0.0) {
             return bad(
@@ -252,6 +277,9 @@ pub enum SurfaceError {
         /// The size threshold.
         fraction: f64,
     },
+    /// Decimation made a degenerate mesh (a bug).
+    #[error("decimation: {0}")]
+    Decimation(String),
     /// The mesh could not be built.
     #[error("mesh: {0}")]
     Mesh(#[from] MeshError),
@@ -269,6 +297,18 @@ pub enum Patch {
     InletLeft,
     /// The planar cap at the nasopharynx end.
     Outlet,
+}
+
+impl Patch {
+    /// Position in [`Patch::ALL`] (the face label of [`decimate`]).
+    pub fn index(self) -> u8 {
+        match self {
+            Patch::Wall => 0,
+            Patch::InletRight => 1,
+            Patch::InletLeft => 2,
+            Patch::Outlet => 3,
+        }
+    }
 }
 
 impl Patch {
@@ -347,6 +387,10 @@ pub struct SurfaceReport {
     pub components: usize,
     /// Genus (handles) of the final mesh.
     pub genus: Option<u64>,
+    /// What decimation did (`None`: not asked for).
+    pub decimation: Option<decimate::DecimationReport>,
+    /// What handle removal did (`None`: not asked for).
+    pub handles: Option<handles::HandleReport>,
     /// The caps.
     pub caps: Vec<CapReport>,
     /// A point deep inside the airway (the deepest pixel of the signed
@@ -506,13 +550,118 @@ fn tri_area(v: &[[f64; 3]], t: [u32; 3]) -> f64 {
 }
 
 /// The CFD surface of `stack` (normalised frame) shown at true size
-/// `ams_choana_mm` (see the module docs for the steps).
+/// `ams_choana_mm` (see the module docs for the steps). With
+/// [`SurfaceParams::remove_handles_mm`] the stack is first edited by
+/// [`handles::remove_handles`]; when the edited surface's genus is not
+/// below the unedited one's (or it cannot be built) the edit is undone
+/// (reported, with a warning).
 pub fn surface_from_stack(
     stack: &SliceStack,
     ams_choana_mm: f64,
     params: &SurfaceParams,
 ) -> Result<CfdSurface, SurfaceError> {
     params.validate()?;
+    let Some(x) = params.remove_handles_mm else {
+        return build(stack, ams_choana_mm, params);
+    };
+    if !(ams_choana_mm.is_finite() && ams_choana_mm > 0.0) || stack.is_empty() {
+        return build(stack, ams_choana_mm, params);
+    }
+    let k = ams_choana_mm / crate::align::transform::NORMALISED_AMS_CHOANA_MM;
+    let (i_in, i_out) = cut_slices(stack, params)?;
+    let genus_before = raw_genus(stack, i_in, i_out, k, params)?;
+    let size_px = x / k / stack.pixel_mm;
+    let along_y = (handles::MAX_EXTENT_FACTOR * x / k / stack.spacing_mm).max(1.0);
+    let max_extent = [
+        handles::MAX_EXTENT_FACTOR * size_px,
+        along_y,
+        handles::MAX_EXTENT_FACTOR * size_px,
+    ];
+    let mut edited = stack.clone();
+    let (air, tissue, to_t, to_a, thin) =
+        handles::remove_handles(&mut edited.classes, i_in, i_out, size_px, max_extent);
+    let mut report = handles::HandleReport {
+        max_size_mm: x,
+        genus_before,
+        genus_after: genus_before,
+        air_bridges: air,
+        tissue_pillars: tissue,
+        voxels_to_tissue: to_t,
+        voxels_to_air: to_a,
+        thin_components: thin,
+        reverted: false,
+    };
+    let mut s = if air + tissue == 0 {
+        build(stack, ams_choana_mm, params)?
+    } else {
+        match build(&edited, ams_choana_mm, params) {
+            Ok(s) if matches!((s.report.genus, genus_before), (Some(a), Some(b)) if a < b) => s,
+            other => {
+                let why = match other {
+                    Ok(s) => format!(
+                        "the genus went from {} to {}",
+                        genus_before.map_or("?".into(), |g| g.to_string()),
+                        s.report.genus.map_or("?".into(), |g| g.to_string())
+                    ),
+                    Err(e) => e.to_string(),
+                };
+                let mut s = build(stack, ams_choana_mm, params)?;
+                report.reverted = true;
+                s.report.warnings.push(format!(
+                    "handle removal below {x} mm undone ({air} air bridges, {tissue} tissue \
+                     pillars cut): {why}"
+                ));
+                s
+            }
+        }
+    };
+    report.genus_after = s.report.genus;
+    s.report.handles = Some(report);
+    Ok(s)
+}
+
+/// Genus of the largest component of the unsmoothed iso-surface (the
+/// topology the finished surface has).
+fn raw_genus(
+    stack: &SliceStack,
+    i_in: usize,
+    i_out: usize,
+    k: f64,
+    params: &SurfaceParams,
+) -> Result<Option<u64>, SurfaceError> {
+    let full = field::signed_distance(stack, i_in, i_out, k, params.distance_clamp_mm);
+    let step = params.field_step;
+    let values = full.slice(ndarray::s![..;step, .., ..;step]).to_owned();
+    drop(full);
+    let p = stack.pixel_mm * k * step as f64;
+    let g = Geometry::from_spacing([p, stack.spacing_mm * k, p], [0.0; 3]).map_err(|e| {
+        SurfaceError::Param {
+            field: "stack",
+            message: e.to_string(),
+        }
+    })?;
+    let raw = marching::iso_surface_padded(&values, &g, 0.0, [0.5, 0.0, 0.5])?;
+    let (comp, n) = check::components(raw.vertices().len(), raw.faces());
+    let mut count = vec![0usize; n];
+    for &c in &comp {
+        count[c] += 1;
+    }
+    let big = (0..n).max_by_key(|&c| count[c]).unwrap_or(0);
+    let faces: Vec<[u32; 3]> = raw
+        .faces()
+        .iter()
+        .zip(&comp)
+        .filter(|(_, c)| **c == big)
+        .map(|(f, _)| *f)
+        .collect();
+    Ok(check::genus(&faces))
+}
+
+fn build(
+    stack: &SliceStack,
+    ams_choana_mm: f64,
+    params: &SurfaceParams,
+) -> Result<CfdSurface, SurfaceError> {
     if !(ams_choana_mm.is_finite() && ams_choana_mm > 0.0) {
         return Err(SurfaceError::Param {
             field: "ams_choana_mm",
@@ -741,6 +890,35 @@ pub fn surface_from_stack(
         }
     }
 
+    // Decimation.
+    let mut decimation = None;
+    let (mesh, patches, hits) = match params.target_triangles {
+        Some(target) if target < mesh.faces().len() => {
+            let labels: Vec<u8> = patches.iter().map(|p| p.index()).collect();
+            let d = decimate::decimate(
+                mesh.vertices(),
+                mesh.faces(),
+                &labels,
+                &plane_of,
+                &planes,
+                Patch::Wall.index(),
+                target,
+            );
+            let m = TriMesh::new(d.vertices, d.faces)?;
+            if m.faces().len() != d.labels.len() {
+                return Err(SurfaceError::Decimation(format!(
+                    "{} of {} triangles were degenerate",
+                    d.labels.len() - m.faces().len(),
+                    d.labels.len()
+                )));
+            }
+            decimation = Some(d.report);
+            let patches: Vec<Patch> = d.labels.iter().map(|&l| Patch::ALL[l as usize]).collect();
+            (m, patches, d.self_intersecting)
+        }
+        _ => (mesh, patches, hits),
+    };
+
     // Cap reports.
     let px_area = (stack.pixel_mm * k).powi(2);
     let side_area = |right: bool| -> f64 {
@@ -878,6 +1056,8 @@ pub fn surface_from_stack(
         } else {
             None
         },
+        decimation,
+        handles: None,
         caps,
         inside_point_mm: [inside.x, inside.y, inside.z],
         inside_point_depth_mm: best.0,
