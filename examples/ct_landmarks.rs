@@ -47,12 +47,24 @@ fn main() -> anyhow::Result<()> {
     match rhinomorph::align::track::track(&m, &axes) {
         Ok(t) => {
             pr("CT tracked choana", t.choana);
-            let tm = rhinomorph::prep::AirwayMask { classes: rhinomorph::volume::Volume { data: t.classes.mapv(|v| if v == 3 { 0 } else { v }), geometry: m.classes.geometry } };
+            let tm = rhinomorph::prep::AirwayMask {
+                classes: rhinomorph::volume::Volume {
+                    data: t.classes.mapv(|v| if v == 3 { 0 } else { v }),
+                    geometry: m.classes.geometry,
+                },
+            };
             let cnt = |k: u8| t.classes.iter().filter(|v| **v == k).count();
-            println!("tracked R {} L {} NP {} of {} air", cnt(1), cnt(2), cnt(3), m.classes.data.iter().filter(|v| **v != 0).count());
+            println!(
+                "tracked R {} L {} NP {} of {} air",
+                cnt(1),
+                cnt(2),
+                cnt(3),
+                m.classes.data.iter().filter(|v| **v != 0).count()
+            );
             if let Some(k) = ams::floor_end(&tm, &axes) {
                 pr("CT tracked floor end", k);
-                if let Some(b) = ct::ams_from_bone(&img, &axes, axes.ant.dot(&k), axes.sup.dot(&k)) {
+                if let Some(b) = ct::ams_from_bone(&img, &axes, axes.ant.dot(&k), axes.sup.dot(&k))
+                {
                     pr("CT tracked bone AMS", b);
                 }
             }

@@ -7,12 +7,29 @@ use rhinomorph::prep::mask::{self, MaskParams};
 use rhinomorph::volume::Volume;
 fn main() -> anyhow::Result<()> {
     let id = std::env::args().nth(1).unwrap_or("P001".into());
-    let out = std::env::args().nth(2).unwrap_or(format!("/tmp/dbg/{id}_sag.png"));
-    let u_off: f64 = std::env::args().nth(3).map(|s| s.parse().unwrap()).unwrap_or(0.0);
+    let out = std::env::args()
+        .nth(2)
+        .unwrap_or(format!("/tmp/dbg/{id}_sag.png"));
+    let u_off: f64 = std::env::args()
+        .nth(3)
+        .map(|s| s.parse().unwrap())
+        .unwrap_or(0.0);
     let root = std::path::PathBuf::from("../shared/data/nasalseg");
-    let f = io::read_volume(root.join(format!("ct/{id}_img.nrrd")), &ReadLimits::default())?.to_f64();
-    let img = Volume { data: f.data.mapv(|v| v as f32), geometry: f.geometry };
-    let labels = io::read_volume(root.join(format!("labels/{id}_seg.nrrd")), &ReadLimits::default())?.to_labels().unwrap();
+    let f = io::read_volume(
+        root.join(format!("ct/{id}_img.nrrd")),
+        &ReadLimits::default(),
+    )?
+    .to_f64();
+    let img = Volume {
+        data: f.data.mapv(|v| v as f32),
+        geometry: f.geometry,
+    };
+    let labels = io::read_volume(
+        root.join(format!("labels/{id}_seg.nrrd")),
+        &ReadLimits::default(),
+    )?
+    .to_labels()
+    .unwrap();
     let p = MaskParams::default();
     let lmask = mask::from_labels(&labels, &p)?;
     let ll = landmarks::from_label_mask(&lmask)?;
@@ -23,11 +40,15 @@ fn main() -> anyhow::Result<()> {
         (Vector3::from(ll.ams), Rgb([0, 255, 0])),
         (Vector3::from(ll.choana), Rgb([0, 255, 0])),
     ];
-    if let Ok(ch) = air::choana(&m, &axes) { marks.push((ch, Rgb([255, 255, 0]))); }
+    if let Ok(ch) = air::choana(&m, &axes) {
+        marks.push((ch, Rgb([255, 255, 0])));
+    }
     let sided = air::split_by_plane(&m, c, n);
     if let Some(k) = ams::floor_end(&sided, &axes) {
         marks.push((k, Rgb([0, 255, 255])));
-        if let Some(b) = ct::ams_from_bone(&img, &axes, axes.ant.dot(&k), axes.sup.dot(&k)) { marks.push((b, Rgb([255, 0, 255]))); }
+        if let Some(b) = ct::ams_from_bone(&img, &axes, axes.ant.dot(&k), axes.sup.dot(&k)) {
+            marks.push((b, Rgb([255, 0, 255])));
+        }
     }
     let a_c = axes.ant.dot(&Vector3::from(ll.ams));
     let h_c = axes.sup.dot(&Vector3::from(ll.ams));
@@ -35,29 +56,56 @@ fn main() -> anyhow::Result<()> {
     let (wa, wh) = (120.0, 90.0);
     let (na, nh) = ((wa / step) as u32, (wh / step) as u32);
     let mut im = RgbImage::new(na, nh);
-    for ia in 0..na { for ih in 0..nh {
-        let a = a_c + 20.0 - ia as f64 * step; // anterior at left
-        let h = h_c + 60.0 - ih as f64 * step;
-        let pt = axes.at(a, h, u_off);
-        let w = img.geometry.world_to_index(&rhinomorph::frame::LpsPoint::from_vector(pt));
-        let (i, j, k) = (w.x.round(), w.y.round(), w.z.round());
-        let d = img.data.dim();
-        let hu = if i < 0.0 || j < 0.0 || k < 0.0 || i as usize >= d.0 || j as usize >= d.1 || k as usize >= d.2 { -1024.0 } else { img.data[[i as usize, j as usize, k as usize]] as f64 };
-        let g = (((hu + 1000.0) / 2500.0).clamp(0.0, 1.0) * 255.0) as u8;
-        let mut px = [g, g, g];
-        let ct_air = (1..=4u8).map(|cl| ams::indicator_at(&m, cl, &pt)).sum::<f64>() >= 0.5;
-        let lab = |cl: u8| ams::indicator_at(&lmask, cl, &pt) >= 0.5;
-        if ct_air { px[2] = px[2].saturating_add(110); }
-        if lab(1) || lab(2) { px[1] = px[1].saturating_add(110); }
-        if lab(3) { px[0] = px[0].saturating_add(110); }
-        im.put_pixel(ia, ih, Rgb(px));
-    }}
+    for ia in 0..na {
+        for ih in 0..nh {
+            let a = a_c + 20.0 - ia as f64 * step; // anterior at left
+            let h = h_c + 60.0 - ih as f64 * step;
+            let pt = axes.at(a, h, u_off);
+            let w = img
+                .geometry
+                .world_to_index(&rhinomorph::frame::LpsPoint::from_vector(pt));
+            let (i, j, k) = (w.x.round(), w.y.round(), w.z.round());
+            let d = img.data.dim();
+            let hu = if i < 0.0
+                || j < 0.0
+                || k < 0.0
+                || i as usize >= d.0
+                || j as usize >= d.1
+                || k as usize >= d.2
+            {
+                -1024.0
+            } else {
+                img.data[[i as usize, j as usize, k as usize]] as f64
+            };
+            let g = (((hu + 1000.0) / 2500.0).clamp(0.0, 1.0) * 255.0) as u8;
+            let mut px = [g, g, g];
+            let ct_air = (1..=4u8)
+                .map(|cl| ams::indicator_at(&m, cl, &pt))
+                .sum::<f64>()
+                >= 0.5;
+            let lab = |cl: u8| ams::indicator_at(&lmask, cl, &pt) >= 0.5;
+            if ct_air {
+                px[2] = px[2].saturating_add(110);
+            }
+            if lab(1) || lab(2) {
+                px[1] = px[1].saturating_add(110);
+            }
+            if lab(3) {
+                px[0] = px[0].saturating_add(110);
+            }
+            im.put_pixel(ia, ih, Rgb(px));
+        }
+    }
     for (v, col) in marks {
         let ia = ((a_c + 20.0 - axes.ant.dot(&v)) / step) as i64;
         let ih = ((h_c + 60.0 - axes.sup.dot(&v)) / step) as i64;
-        for d in -8i64..=8 { for (x, y) in [(ia + d, ih), (ia, ih + d)] {
-            if x >= 0 && y >= 0 && (x as u32) < na && (y as u32) < nh { im.put_pixel(x as u32, y as u32, col); }
-        }}
+        for d in -8i64..=8 {
+            for (x, y) in [(ia + d, ih), (ia, ih + d)] {
+                if x >= 0 && y >= 0 && (x as u32) < na && (y as u32) < nh {
+                    im.put_pixel(x as u32, y as u32, col);
+                }
+            }
+        }
     }
     im.save(&out)?;
     println!("{out}");

@@ -240,7 +240,10 @@ fn ct_threshold_is_given_once() {
             ams: CtAms::Bone,
         }
     );
-    let (_, s) = fx.study("c4.toml", &ct.replace("hu_threshold = -300\n", "ams = \"floor\"\n"));
+    let (_, s) = fx.study(
+        "c4.toml",
+        &ct.replace("hu_threshold = -300\n", "ams = \"floor\"\n"),
+    );
     assert_eq!(
         s.unwrap().input,
         InputKind::Ct {
@@ -248,7 +251,10 @@ fn ct_threshold_is_given_once() {
             ams: CtAms::Floor,
         }
     );
-    let (_, r) = fx.study("c5.toml", &ct.replace("hu_threshold = -300\n", "ams = \"nose\"\n"));
+    let (_, r) = fx.study(
+        "c5.toml",
+        &ct.replace("hu_threshold = -300\n", "ams = \"nose\"\n"),
+    );
     assert!(r.is_err());
     let lab = "name = \"l\"\n[input]\nkind = \"labels\"\nams = \"floor\"\n[[subjects]]\nfile = \"data/P003_seg.nrrd\"\n";
     let (_, r) = fx.study("c6.toml", lab);

@@ -22,6 +22,9 @@
 //!   restricted to the cut's component that holds the nasopharynx
 //!   (both choanae, not the sinuses).
 //! * **AMS**: the label surrogate ([`super::ams`]) on the two halves.
+//! * When the two cavities can be tracked through the coronal planes
+//!   ([`super::track`]), the choana is the tracked one
+//!   ([`plane_and_choana`]); the section rule above is the fallback.
 
 use super::AlignError;
 use super::ams::{self, PlaneAxes};
@@ -336,13 +339,39 @@ pub fn choana(mask: &AirwayMask, axes: &PlaneAxes) -> Result<Vector3<f64>, Align
     Ok(axes.at(a_ch, sh / n, su / n))
 }
 
+/// The septum plane (point, normal) and the choana of an unsided mask, with
+/// the tracked cavities when tracking succeeds ([`super::track`]). The plane
+/// is [`plane`]'s (refitting it between the tracked cavities, as for labels,
+/// was tried: 11.9° off the label plane on NasalSeg P044, 6.8° without); the
+/// choana is the tracked one, or else the mid-sagittal section's ([`choana`]).
+#[allow(clippy::type_complexity)]
+pub fn plane_and_choana(
+    mask: &AirwayMask,
+) -> Result<
+    (
+        Vector3<f64>,
+        Vector3<f64>,
+        Vector3<f64>,
+        Option<super::track::Tracked>,
+    ),
+    AlignError,
+> {
+    let (c0, n0) = plane(mask)?;
+    if let Ok(t) = super::track::track(mask, &PlaneAxes::new(c0, n0)) {
+        let ch = t.choana;
+        return Ok((c0, n0, ch, Some(t)));
+    }
+    let ch = choana(mask, &PlaneAxes::new(c0, n0))?;
+    Ok((c0, n0, ch, None))
+}
+
 /// All landmarks of an unsided airway mask: plane, choana, surrogate AMS.
 pub fn from_air_mask(mask: &AirwayMask) -> Result<Landmarks, AlignError> {
-    let (c, n) = plane(mask)?;
+    let (c, n, ch, _) = plane_and_choana(mask)?;
     let axes = PlaneAxes::new(c, n);
-    let ch = choana(mask, &axes)?;
     let sided = split_by_plane(mask, c, n);
-    let ams = ams::floor_end(&sided, &axes).ok_or(AlignError::Missing("anterior nasal floor"))?;
+    let ams = ams::floor_end(&sided, &axes)
+        .ok_or(AlignError::Missing("anterior nasal floor"))?;
     let lm = Landmarks {
         ams: [ams.x, ams.y, ams.z],
         choana: [ch.x, ch.y, ch.z],

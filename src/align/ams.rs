@@ -11,19 +11,22 @@
 //! height — in front of it the vestibule floor rises. Both are averaged over
 //! the two sides and put on the plane.
 //!
-//! Known limitation (measured on the posed phantom, `tests/align_phantom.rs`):
-//! the 1.5 mm tolerance, needed because NasalSeg slices are 1.5 mm thick,
-//! lets the point slide up the rising vestibule floor (20° in the phantom:
-//! 1.5 mm of height is ≈ 4 mm of length), and "flat floor" depends on the
-//! head's pitch; the phantom's AMS (the kink of its floor) is missed by up
-//! to 5.6 mm. A hinge fit to the sub-voxel floor profile met 2 mm on the
-//! phantom but was not repeatable on the real cases. The real labels do not
-//! look like the phantom here (`examples/floor_profile.rs`, 8 cases): the
-//! front 8–16 mm of the label floor is a trough 2–6 mm *below* the nasal
-//! floor, which then steps up 5–10 mm over a few mm; this rule puts AMS in
-//! that trough (4–7 mm behind the label front), the phantom has no trough
-//! but a vestibule floor rising 20° from AMS. Making both mean the top of
-//! the step (the anterior end of the bony floor) is open work.
+//! **Head frame** ([`floor_end_head_frame`], used by the label path): "flat"
+//! and "anterior" measured along scanner +z and its in-plane normal make the
+//! point depend on the head's pitch (on the demo cohort the AMS y error
+//! followed the pitch, correlation −0.98, and was the shape analysis's PC1).
+//! So the rule is rerun with "anterior" along the choana → AMS line until
+//! AMS settles. On the posed phantom (`tests/align_phantom.rs`, 12 subjects,
+//! seed 7) AMS is then within 0.8–3.1 mm of the truth (11 of 12 within
+//! 2 mm; the scanner frame reached 5.6 mm): the 1.5 mm height tolerance,
+//! needed because NasalSeg slices are 1.5 mm thick, still lets the point
+//! slide up the phantom's 20° vestibule floor.
+//!
+//! The real labels do not look like the phantom here (`examples/floor_profile.rs`,
+//! 8 cases): the front 8–16 mm of the label floor is a trough 2–6 mm *below*
+//! the nasal floor, which then steps up 5–10 mm over a few mm; this rule
+//! puts AMS in that trough (4–7 mm behind the label front), 6–18 mm in
+//! front of the bone AMS of the CT of the same case (`tests/align_ct.rs`).
 
 use crate::prep::{AirwayClass, AirwayMask};
 use nalgebra::Vector3;
@@ -94,6 +97,48 @@ pub fn indicator_at(mask: &AirwayMask, class: u8, p: &Vector3<f64>) -> f64 {
         s += w;
     }
     s
+}
+
+/// Iterations of [`floor_end_head_frame`] at most, and the move (mm) below
+/// which it stops.
+const HEAD_FRAME_ITERATIONS: usize = 4;
+const HEAD_FRAME_TOLERANCE_MM: f64 = 0.05;
+
+/// The AMS surrogate measured in the head's own frame: [`floor_end`] with
+/// "anterior" along the current choana → AMS direction (on the plane) and
+/// "height" across it, iterated from the scanner-z frame of `axes` until
+/// AMS moves less than 0.05 mm (at most 4 times). In the scanner frame the
+/// "flat floor" depends on the head's pitch: on the demo cohort (posed
+/// phantoms, pitch up to 15°) the AMS y error then followed the pitch
+/// (correlation −0.98, −7.6…+5.3 mm) and was the first principal component
+/// of the shape analysis.
+pub fn floor_end_head_frame(
+    mask: &AirwayMask,
+    axes: &PlaneAxes,
+    choana: &Vector3<f64>,
+) -> Option<Vector3<f64>> {
+    let mut ams = floor_end(mask, axes)?;
+    for _ in 0..HEAD_FRAME_ITERATIONS {
+        let v = ams - choana;
+        let ant = (v - axes.normal * axes.normal.dot(&v)).try_normalize(1e-9)?;
+        let mut sup = axes.normal.cross(&ant).normalize();
+        if sup.z < 0.0 {
+            sup = -sup;
+        }
+        let head = PlaneAxes {
+            point: axes.point,
+            normal: axes.normal,
+            sup,
+            ant,
+        };
+        let next = floor_end(mask, &head)?;
+        let moved = (next - ams).norm();
+        ams = next;
+        if moved < HEAD_FRAME_TOLERANCE_MM {
+            break;
+        }
+    }
+    Some(ams)
 }
 
 /// The AMS surrogate (see the module docs), LPS mm; `None` when a side is empty.

@@ -139,7 +139,7 @@ pub enum CtAms {
     /// From bone: the front tip of the palate at the nasal floor ([`ams_from_bone`]).
     #[default]
     Bone,
-    /// The label path's surrogate ([`ams::floor_end`]) on the tracked cavities:
+    /// The label path's surrogate ([`ams::floor_end_head_frame`]) on the tracked cavities:
     /// the anterior end of the flat air floor, 8–17 mm in front of the bone
     /// AMS on the NasalSeg CT cases. For comparing a CT study with a label
     /// study of the same cases in the same frame.
@@ -152,25 +152,26 @@ pub fn from_ct_with(
     mask: &AirwayMask,
     ams_from: CtAms,
 ) -> Result<Landmarks, AlignError> {
-    let (c, n) = air::plane(mask)?;
+    let (c, n, ch, tracked) = air::plane_and_choana(mask)?;
     let axes = PlaneAxes::new(c, n);
-    let tracked = super::track::track(mask, &axes);
-    let ch = match &tracked {
-        Ok(t) => t.choana,
-        Err(_) => air::choana(mask, &axes)?,
-    };
     let sided = air::split_by_plane(mask, c, n);
     let mut anchors = Vec::new();
-    if let Ok(t) = &tracked {
+    let mut head_frame = None;
+    if let Some(t) = &tracked {
         let cavities = AirwayMask {
             classes: Volume {
-                data: t
-                    .classes
-                    .mapv(|v| if v == AirwayClass::Nasopharynx as u8 { 0 } else { v }),
+                data: t.classes.mapv(|v| {
+                    if v == AirwayClass::Nasopharynx as u8 {
+                        0
+                    } else {
+                        v
+                    }
+                }),
                 geometry: mask.classes.geometry,
             },
         };
         anchors.push(ams::floor_end(&cavities, &axes));
+        head_frame = ams::floor_end_head_frame(&cavities, &axes, &ch);
     }
     anchors.push(ams::floor_end(&sided, &axes));
     let anchors: Vec<Vector3<f64>> = anchors.into_iter().flatten().collect();
@@ -178,7 +179,7 @@ pub fn from_ct_with(
         return Err(AlignError::Missing("anterior nasal floor"));
     }
     let ams = match ams_from {
-        CtAms::Floor => anchors[0],
+        CtAms::Floor => head_frame.unwrap_or(anchors[0]),
         CtAms::Bone => anchors
             .iter()
             .find_map(|k| ams_from_bone(ct, &axes, axes.ant.dot(k), axes.sup.dot(k)))

@@ -172,7 +172,8 @@ pub fn track(mask: &AirwayMask, axes: &PlaneAxes) -> Result<Tracked, AlignError>
     let air_of = |p: usize| data.index_axis(Axis(ax), p).mapv(|v| v != 0);
     let world = |ax: usize, p: usize, i: usize, j: usize| {
         let [a, b, c] = index3(ax, p, i, j);
-        g.index_to_world(Vector3::new(a as f64, b as f64, c as f64)).mm
+        g.index_to_world(Vector3::new(a as f64, b as f64, c as f64))
+            .mm
     };
     // Planes ordered anterior → posterior.
     let order: Vec<usize> = if sign > 0.0 {
@@ -369,9 +370,15 @@ pub fn track(mask: &AirwayMask, axes: &PlaneAxes) -> Result<Tracked, AlignError>
     }
     // Up to the choanae's height above the floor (air above it: the
     // sphenoethmoidal recesses, not the choanae).
-    let floor = pts.iter().map(|q| axes.sup.dot(q)).fold(f64::INFINITY, f64::min);
+    let floor = pts
+        .iter()
+        .map(|q| axes.sup.dot(q))
+        .fold(f64::INFINITY, f64::min);
     let (mut s, mut n) = (Vector3::zeros(), 0.0);
-    for q in pts.iter().filter(|q| axes.sup.dot(q) <= floor + CHOANA_HEIGHT_MM) {
+    for q in pts
+        .iter()
+        .filter(|q| axes.sup.dot(q) <= floor + CHOANA_HEIGHT_MM)
+    {
         s += q;
         n += 1.0;
     }
