@@ -127,6 +127,8 @@ fn read_any(path: &Path) -> bool {
         rhinomorph::io::nrrd::read(path, &limits()).is_ok()
     } else if name.ends_with(".nii") || name.ends_with(".nii.gz") {
         rhinomorph::io::nifti::read(path, &limits()).is_ok()
+    } else if name.ends_with(".pbm") {
+        rhinomorph::io::pbm::read(path, &limits()).is_ok()
     } else if name.ends_with(".toml") {
         rhinomorph::study::Study::from_file(path).is_ok()
     } else if name.ends_with(".json") || name.ends_with(".fcsv") || name.ends_with(".csv") {

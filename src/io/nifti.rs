@@ -146,10 +146,7 @@ fn read_inner(path: &Path, limits: &ReadLimits) -> Result<Raster, Problem> {
     )?;
     let n = claimed as usize;
     let expected = n as u64 * scalar.size() as u64;
-    let mut bytes = Vec::with_capacity(expected.min(1 << 26) as usize);
-    (&mut stream)
-        .take(expected + 1)
-        .read_to_end(&mut bytes)
+    let bytes = super::limits::read_at_most(&mut stream, expected + 1)
         .map_err(|e| Problem::Compression(e.to_string()))?;
     if (bytes.len() as u64) < expected {
         return Err(Problem::Truncated {

@@ -588,8 +588,7 @@ fn decode<R: BufRead>(h: &Header, r: &mut R, n: usize) -> Result<(Raster, Encodi
 /// Reads exactly `expected` bytes and checks nothing follows; never reads more
 /// than `expected + 1` bytes, so a lying header cannot make it allocate more.
 fn read_exact_bounded<R: Read>(r: &mut R, expected: u64) -> Result<Vec<u8>, Problem> {
-    let mut buf = Vec::with_capacity(expected.min(1 << 26) as usize);
-    r.take(expected + 1).read_to_end(&mut buf)?;
+    let buf = super::limits::read_at_most(r, expected + 1)?;
     match (buf.len() as u64).cmp(&expected) {
         std::cmp::Ordering::Less => Err(Problem::Truncated {
             expected,

@@ -93,7 +93,7 @@ pub fn decode(bytes: &[u8], limits: &ReadLimits) -> Result<Image<bool>, Problem>
             limit: limits.max_voxels,
         });
     }
-    let mut samples = Vec::with_capacity(width * height);
+    let mut samples = Vec::new();
     if raw {
         // Exactly one whitespace byte ends the header.
         if c.at >= bytes.len() || !bytes[c.at].is_ascii_whitespace() {
@@ -114,6 +114,8 @@ pub fn decode(bytes: &[u8], limits: &ReadLimits) -> Result<Image<bool>, Problem>
                 expected: need as u64,
             });
         }
+        // Allocated only once the data are known to fill the claim.
+        samples.reserve_exact(width * height);
         for row in data.chunks_exact(row_bytes) {
             for i in 0..width {
                 samples.push(row[i / 8] & (0x80 >> (i % 8)) != 0);
@@ -121,6 +123,8 @@ pub fn decode(bytes: &[u8], limits: &ReadLimits) -> Result<Image<bool>, Problem>
         }
     } else {
         let need = width * height;
+        // Plain pixels take at least one byte each: reserve no more than the file holds.
+        samples.reserve_exact(need.min(bytes.len() - c.at));
         while samples.len() < need {
             c.skip_space_and_comments();
             match bytes.get(c.at) {
