@@ -5,6 +5,63 @@ use super::error::{FileError, FileResult, Problem};
 use std::io::Write;
 use std::path::Path;
 
+/// A temporary-file builder whose files get the mode of an ordinary file
+/// (0666 less the umask, so usually 0644) instead of tempfile's private 0600:
+/// the renamed output must be readable like any file the user writes.
+pub fn file_builder<'a>() -> tempfile::Builder<'a, 'a> {
+    let mut b = tempfile::Builder::new();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        b.permissions(std::fs::Permissions::from_mode(0o666));
+    }
+    b
+}
+
+/// A temporary-folder builder with the mode of an ordinary folder (0777 less
+/// the umask, usually 0755), for folders renamed into place (cache entries).
+pub fn dir_builder<'a>() -> tempfile::Builder<'a, 'a> {
+    let mut b = tempfile::Builder::new();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        b.permissions(std::fs::Permissions::from_mode(0o777));
+    }
+    b
+}
+
+/// Whether `name` is a temporary name of this module's writers
+/// (`.NAME.XXXXXX.tmp`) or of the NIfTI writer (`.rhinomorph-XXXXXX.nii[.gz]`).
+pub fn is_temporary_name(name: &str) -> bool {
+    name.starts_with('.')
+        && (name.ends_with(".tmp")
+            || (name.starts_with(".rhinomorph-")
+                && (name.ends_with(".nii") || name.ends_with(".nii.gz"))))
+}
+
+/// Removes, under `dir` (recursively), the temporary files a killed writer
+/// left (see [`is_temporary_name`]); returns how many. Another process
+/// writing into the same folder at the same time would lose its temporary
+/// files: one run per output folder.
+pub fn remove_stale(dir: &Path) -> usize {
+    let mut n = 0;
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return 0;
+    };
+    for e in rd.flatten() {
+        let p = e.path();
+        let Ok(t) = e.file_type() else { continue };
+        if t.is_dir() {
+            n += remove_stale(&p);
+        } else if is_temporary_name(&e.file_name().to_string_lossy())
+            && std::fs::remove_file(&p).is_ok()
+        {
+            n += 1;
+        }
+    }
+    n
+}
+
 /// Writes `bytes` to `path` atomically, creating parent directories.
 pub fn write_bytes(path: &Path, bytes: &[u8]) -> FileResult<()> {
     write_with(path, |w| w.write_all(bytes))
@@ -25,7 +82,7 @@ where
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let mut tmp = tempfile::Builder::new()
+    let mut tmp = file_builder()
         .prefix(&format!(".{name}."))
         .suffix(".tmp")
         .tempfile_in(dir)
@@ -61,5 +118,57 @@ mod tests {
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
         write_bytes(&target, b"whole").unwrap();
         assert_eq!(std::fs::read(&target).unwrap(), b"whole");
+    }
+
+    #[test]
+    fn stale_temporaries_are_found_and_only_they() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir_all(dir.path().join("a/b")).unwrap();
+        for f in [
+            ".csa.csv.Ab12Cd.tmp",
+            "a/b/.x.glb.zzzzzz.tmp",
+            "a/.rhinomorph-q1w2e3.nii.gz",
+        ] {
+            std::fs::write(dir.path().join(f), b"half").unwrap();
+        }
+        for f in [
+            "keep.tmp",
+            ".hidden",
+            "a/csa.csv",
+            "a/b/.rhinomorph-notes.txt",
+        ] {
+            std::fs::write(dir.path().join(f), b"user").unwrap();
+        }
+        assert_eq!(remove_stale(dir.path()), 3);
+        let mut left = Vec::new();
+        for f in [
+            "keep.tmp",
+            ".hidden",
+            "a/csa.csv",
+            "a/b/.rhinomorph-notes.txt",
+        ] {
+            left.push(dir.path().join(f).exists());
+        }
+        assert_eq!(left, [true; 4]);
+        assert_eq!(remove_stale(dir.path()), 0);
+    }
+
+    /// Outputs get the mode of an ordinary file (0666 & !umask), not 0600.
+    #[cfg(unix)]
+    #[test]
+    fn written_files_have_the_mode_of_ordinary_files() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let plain = dir.path().join("plain");
+        std::fs::write(&plain, b"x").unwrap();
+        let atomic = dir.path().join("atomic");
+        write_bytes(&atomic, b"x").unwrap();
+        let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode(&atomic), mode(&plain));
+        assert_ne!(mode(&atomic), 0o600, "umask {:o}", mode(&plain));
+        let d = dir_builder().tempdir_in(dir.path()).unwrap();
+        let plain_dir = dir.path().join("plain_dir");
+        std::fs::create_dir(&plain_dir).unwrap();
+        assert_eq!(mode(d.path()), mode(&plain_dir));
     }
 }

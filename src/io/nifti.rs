@@ -342,7 +342,7 @@ pub fn write(path: impl AsRef<Path>, volume: &AnyVolume) -> FileResult<()> {
         .filter(|d| !d.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir).map_err(|e| FileError::new(path, e))?;
-    let tmp = tempfile::Builder::new()
+    let tmp = super::atomic::file_builder()
         .prefix(".rhinomorph-")
         .suffix(if gz { ".nii.gz" } else { ".nii" })
         .tempfile_in(dir)

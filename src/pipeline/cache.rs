@@ -204,7 +204,7 @@ impl Cache {
         let parent = self.root.join(stage);
         std::fs::create_dir_all(&parent)
             .with_context(|| format!("creating {}", parent.display()))?;
-        let tmp = tempfile::Builder::new()
+        let tmp = atomic::dir_builder()
             .prefix(&format!(".tmp-{key}-"))
             .tempdir_in(&parent)
             .with_context(|| format!("creating a temporary folder in {}", parent.display()))?;

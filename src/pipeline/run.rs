@@ -118,6 +118,14 @@ pub fn run(study: &Study, opts: &RunOptions, report: &dyn Fn(&str)) -> anyhow::R
     let input = input_of(study)?;
     let out = &opts.out;
     let cache = Cache::open(out.join("cache"))?;
+    // Half-written files of a killed run (never read, never renamed into place).
+    let stale = crate::io::atomic::remove_stale(out);
+    if stale > 0 {
+        tracing::info!(
+            "removed {stale} temporary file(s) a killed run left in {}",
+            out.display()
+        );
+    }
     let mut rec = RunRecord::new(opts.command.clone());
     rec.seed = Some(study.seed);
     rec.params = serde_json::json!({
