@@ -10,7 +10,9 @@
 //!   output folder (cache included);
 //! - `--threads 1` and `--threads 2` give byte-identical tables, meshes and
 //!   stacks;
-//! - output files have the mode of ordinary files (not tempfile's 0600).
+//! - output files have the mode of ordinary files (not tempfile's 0600);
+//! - with `RHINOMORPH_CHECK_FINITE` set, no table or mesh write meets a NaN
+//!   or an infinity (the runs would fail).
 
 mod common;
 
@@ -64,6 +66,8 @@ fn start(study: &Path, out: &Path, threads: usize) -> Child {
     common::bin()
         .args(["-q", "run"])
         .arg(study)
+        // Every table and mesh write refuses NaN/∞ (io::finite).
+        .env("RHINOMORPH_CHECK_FINITE", "1")
         .arg("--threads")
         .arg(threads.to_string())
         .arg("--out")

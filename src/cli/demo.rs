@@ -88,6 +88,7 @@ pub fn run(global: &GlobalArgs, args: DemoArgs) -> anyhow::Result<()> {
             })
             .collect(),
         command: "demo".into(),
+        fix_sides: false,
         extra_params: serde_json::json!({
             "generator": "phantom",
             "phantom": demo.generator.params,

@@ -27,6 +27,10 @@ pub struct RunArgs {
     /// Output folder (default `reports/<study name>`; the cache is DIR/cache).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// Swap the right and left cavity labels of a subject whose right cavity
+    /// lies on the patient's left (the warning gives the evidence).
+    #[arg(long)]
+    pub fix_sides: bool,
     /// Worker threads (default: one per core). Results do not depend on it.
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
@@ -55,6 +59,7 @@ pub fn run(global: &GlobalArgs, args: RunArgs) -> anyhow::Result<()> {
         limits: global.limits(),
         truth_passages: Default::default(),
         command: "run".into(),
+        fix_sides: args.fix_sides,
         extra_params: serde_json::Value::Null,
     };
     let quiet = global.quiet;

@@ -5,6 +5,7 @@
 
 pub mod atomic;
 pub mod error;
+pub mod finite;
 pub mod landmarks;
 pub mod limits;
 pub mod mesh;
@@ -19,6 +20,51 @@ pub use limits::ReadLimits;
 
 use crate::volume::{AnyVolume, Raster};
 use std::path::Path;
+
+/// Refuses float samples that are NaN or infinite: no stage has a meaning for
+/// them (a CT threshold, a label, a distance), so they are reported where they
+/// enter, with their count and the first one's index (file order, 0-based).
+pub fn check_finite(raster: &Raster) -> Result<(), Problem> {
+    fn scan<'a>(it: impl Iterator<Item = (Vec<usize>, f64)> + 'a) -> Result<(), Problem> {
+        let mut first = None;
+        let mut n = 0u64;
+        for (idx, v) in it {
+            if !v.is_finite() {
+                n += 1;
+                first.get_or_insert((idx, v));
+            }
+        }
+        match first {
+            None => Ok(()),
+            Some((idx, v)) => Err(Problem::Content(format!(
+                "{n} float sample(s) are NaN or infinite (the first, {v}, at index {idx:?}); \
+                 rhinomorph needs finite values (replace them, e.g. by the background value)"
+            ))),
+        }
+    }
+    use crate::volume::{AnyImage, AnyVolume};
+    match raster {
+        Raster::Volume(AnyVolume::F32(v)) => scan(
+            v.data
+                .indexed_iter()
+                .map(|((i, j, k), &x)| (vec![i, j, k], f64::from(x))),
+        ),
+        Raster::Volume(AnyVolume::F64(v)) => scan(
+            v.data
+                .indexed_iter()
+                .map(|((i, j, k), &x)| (vec![i, j, k], x)),
+        ),
+        Raster::Image(AnyImage::F32(v)) => scan(
+            v.data
+                .indexed_iter()
+                .map(|((i, j), &x)| (vec![i, j], f64::from(x))),
+        ),
+        Raster::Image(AnyImage::F64(v)) => {
+            scan(v.data.indexed_iter().map(|((i, j), &x)| (vec![i, j], x)))
+        }
+        _ => Ok(()),
+    }
+}
 
 /// File formats recognised by name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

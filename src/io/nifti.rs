@@ -47,7 +47,9 @@ fn is_gzip(path: &Path) -> std::io::Result<bool> {
 /// Reads a `.nii` or `.nii.gz` file (gzip is detected from the bytes).
 pub fn read(path: impl AsRef<Path>, limits: &ReadLimits) -> FileResult<Raster> {
     let path = path.as_ref();
-    read_inner(path, limits).map_err(|p| FileError::new(path, p))
+    read_inner(path, limits)
+        .and_then(|r| super::check_finite(&r).map(|()| r))
+        .map_err(|p| FileError::new(path, p))
 }
 
 fn read_inner(path: &Path, limits: &ReadLimits) -> Result<Raster, Problem> {

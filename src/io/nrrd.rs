@@ -99,6 +99,7 @@ pub fn read(path: impl AsRef<Path>, limits: &ReadLimits) -> FileResult<NrrdFile>
         }
     }
     .and_then(|(raster, encoding)| {
+        super::check_finite(&raster).map_err(|p| FileError::new(path, p))?;
         Ok(NrrdFile {
             raster,
             space: header.space.clone(),

@@ -45,6 +45,68 @@ pub struct Prepared {
     /// The ground-truth passage codes on the stack's grid, when given
     /// (synthetic cohort; `cache_dir/truth/<id>.nrrd`).
     pub truth_path: Option<PathBuf>,
+    /// What looked wrong but did not stop the subject (e.g. swapped sides).
+    pub warnings: Vec<String>,
+}
+
+/// Where the right and left cavity labels lie across the patient (LPS x:
+/// +x is the patient's left). The right cavity lies on the patient's right of
+/// the mid-sagittal plane, so its centroid must have the smaller x; the
+/// opposite means the two labels are swapped — or the header's x axis is
+/// flipped (an LPS/RAS confusion), which mirrors the whole scan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SideCheck {
+    /// Centroid x (LPS mm) of the right-cavity label.
+    pub right_x_mm: f64,
+    /// Centroid x (LPS mm) of the left-cavity label.
+    pub left_x_mm: f64,
+}
+
+impl SideCheck {
+    /// The right cavity's centroid lies on the patient's left of the left one's.
+    pub fn swapped(&self) -> bool {
+        self.right_x_mm > self.left_x_mm
+    }
+
+    /// The warning, with its evidence.
+    pub fn message(&self, labels: &LabelSpec, fixed: bool) -> String {
+        format!(
+            "right and left cavity labels look swapped: the right cavity (label {}) has its \
+             centroid at LPS x = {:.1} mm, on the patient's left of the left cavity (label {}, \
+             x = {:.1} mm; +x is the patient's left). {}",
+            labels.right,
+            self.right_x_mm,
+            labels.left,
+            self.left_x_mm,
+            if fixed {
+                "Swapped back (--fix-sides)."
+            } else {
+                "Check the labels (or an LPS/RAS flip of the header); --fix-sides swaps them."
+            }
+        )
+    }
+}
+
+/// Centroids of the right and left cavity labels; `None` when either is empty.
+pub fn side_check(labels_volume: &Volume<i32>, labels: &LabelSpec) -> Option<SideCheck> {
+    let (mut r, mut l) = ((0.0, 0u64), (0.0, 0u64));
+    let g = &labels_volume.geometry;
+    for ((i, j, k), &v) in labels_volume.data.indexed_iter() {
+        if v != labels.right && v != labels.left {
+            continue;
+        }
+        let x = g
+            .index_to_world(nalgebra::Vector3::new(i as f64, j as f64, k as f64))
+            .mm
+            .x;
+        let acc = if v == labels.right { &mut r } else { &mut l };
+        acc.0 += x;
+        acc.1 += 1;
+    }
+    (r.1 > 0 && l.1 > 0).then(|| SideCheck {
+        right_x_mm: r.0 / r.1 as f64,
+        left_x_mm: l.0 / l.1 as f64,
+    })
 }
 
 /// Runs the per-subject stages on one input file and caches its stack
@@ -63,7 +125,36 @@ pub fn prepare(
     limits: &ReadLimits,
     truth_passages: Option<&Path>,
 ) -> anyhow::Result<Prepared> {
+    prepare_with(
+        id,
+        path,
+        input,
+        slice,
+        skeleton,
+        cache_dir,
+        limits,
+        truth_passages,
+        false,
+    )
+}
+
+/// [`prepare`], and with `fix_sides` a label map whose right and left
+/// cavities look swapped ([`side_check`]) is read with the two swapped.
+/// Either way the evidence is in [`Prepared::warnings`].
+#[allow(clippy::too_many_arguments)]
+pub fn prepare_with(
+    id: &str,
+    path: &Path,
+    input: Input,
+    slice: &SliceParams,
+    skeleton: &SkeletonParams,
+    cache_dir: &Path,
+    limits: &ReadLimits,
+    truth_passages: Option<&Path>,
+    fix_sides: bool,
+) -> anyhow::Result<Prepared> {
     let vol = io::read_volume(path, limits)?;
+    let mut warnings = Vec::new();
     let (m, lm) = match input {
         Input::Labels(labels) => {
             let lv: Volume<i32> = vol.to_labels().with_context(|| {
@@ -73,6 +164,13 @@ pub fn prepare(
                     vol.scalar_type().nrrd_name()
                 )
             })?;
+            let mut labels = labels;
+            if let Some(c) = side_check(&lv, &labels).filter(SideCheck::swapped) {
+                warnings.push(c.message(&labels, fix_sides));
+                if fix_sides {
+                    std::mem::swap(&mut labels.right, &mut labels.left);
+                }
+            }
             let p = MaskParams {
                 labels,
                 ..Default::default()
@@ -117,6 +215,7 @@ pub fn prepare(
         skeleton: sk,
         stack_path,
         truth_path,
+        warnings,
     })
 }
 

@@ -27,7 +27,7 @@
 //! an error (listing every subject's reason).
 
 use super::cache::{Cache, Entry, KeyBuilder, Lookup};
-use super::prepare::{Input, Prepared, prepare, read_stack_scaled};
+use super::prepare::{Input, Prepared, prepare_with, read_stack_scaled};
 use crate::io::ReadLimits;
 use crate::prep::mask::LabelSpec;
 use crate::report::table::{Table, Values};
@@ -53,6 +53,9 @@ pub struct RunOptions {
     pub command: String,
     /// More parameters to record in `run.json` (e.g. the demo's generator).
     pub extra_params: serde_json::Value,
+    /// Swap the right and left cavity labels of a subject whose sides look
+    /// swapped ([`super::prepare::side_check`]); otherwise only warn.
+    pub fix_sides: bool,
 }
 
 /// What a run did.
@@ -73,6 +76,17 @@ struct SubjectRow {
     covariates: BTreeMap<String, Covariate>,
 }
 
+impl SubjectRow {
+    /// `ok`, `excluded` (a duplicate: left out by rule, not broken) or `failed`.
+    fn status(&self) -> &'static str {
+        match &self.failure {
+            None => "ok",
+            Some(f) if f.starts_with("duplicate: ") => "excluded",
+            Some(_) => "failed",
+        }
+    }
+}
+
 /// `meta.json` of a prepare entry.
 #[derive(Debug, Serialize, Deserialize)]
 struct PreparedMeta {
@@ -81,6 +95,9 @@ struct PreparedMeta {
     scale_factor: f64,
     ams: [f64; 3],
     choana: [f64; 3],
+    /// Warnings of the subject (e.g. swapped sides), repeated on every run.
+    #[serde(default)]
+    warnings: Vec<String>,
 }
 
 /// `stage.json` of a population entry: what the summary needs on a hit.
@@ -162,6 +179,29 @@ pub fn run(study: &Study, opts: &RunOptions, report: &dyn Fn(&str)) -> anyhow::R
     for s in &study.subjects {
         rec.add_input(&s.files[0])?;
     }
+    // Duplicate subjects: the same input bytes under two ids (NasalSeg has
+    // such pairs). The first keeps its place; a later one is excluded with
+    // the reason, and not computed.
+    let duplicate_of: Vec<Option<String>> = {
+        let mut first: BTreeMap<&str, &str> = BTreeMap::new();
+        study
+            .subjects
+            .iter()
+            .zip(&hashes)
+            .map(|(s, (h, _))| match first.get(h.as_str()) {
+                Some(id) => Some(format!(
+                    "duplicate: its input {} has the same bytes (SHA-256 {}…) as subject {id}'s; \
+                     the first is kept",
+                    s.files[0].display(),
+                    &h[..12]
+                )),
+                None => {
+                    first.insert(h, &s.id);
+                    None
+                }
+            })
+            .collect()
+    };
     rec.timings.push(crate::runlog::StageTiming {
         stage: "hash inputs".into(),
         seconds: t.elapsed().as_secs_f64(),
@@ -175,7 +215,11 @@ pub fn run(study: &Study, opts: &RunOptions, report: &dyn Fn(&str)) -> anyhow::R
         .subjects
         .par_iter()
         .zip(&hashes)
-        .map(|(s, (h, truth))| {
+        .zip(&duplicate_of)
+        .map(|((s, (h, truth)), dup)| {
+            if let Some(why) = dup {
+                return (String::new(), PrepareResult::Error(why.clone()));
+            }
             let key = KeyBuilder::new("prepare")
                 .text("id", &s.id)
                 .text("input", h)
@@ -184,6 +228,7 @@ pub fn run(study: &Study, opts: &RunOptions, report: &dyn Fn(&str)) -> anyhow::R
                 .json("prep", &p.prep)
                 .json("slice", &p.slice)
                 .json("skeleton", &p.skeleton)
+                .text("fix_sides", if opts.fix_sides { "yes" } else { "" })
                 .finish();
             let r = prepare_cached(&cache, &key, &s.id, &s.files[0], input, study, opts);
             pb.inc(1);
@@ -194,13 +239,20 @@ pub fn run(study: &Study, opts: &RunOptions, report: &dyn Fn(&str)) -> anyhow::R
     let mut rows: Vec<SubjectRow> = Vec::new();
     let mut prepared: Vec<(String, Prepared)> = Vec::new();
     let (mut cached, mut computed, mut corrupt) = (0, 0, 0);
-    for (s, (key, r)) in study.subjects.iter().zip(results) {
+    let mut duplicates = 0;
+    for ((s, (key, r)), dup) in study.subjects.iter().zip(results).zip(&duplicate_of) {
         let mut row = SubjectRow {
             id: s.id.clone(),
             failure: None,
             ams_choana_mm: None,
             covariates: s.covariates.clone(),
         };
+        if let Some(why) = dup {
+            duplicates += 1;
+            row.failure = Some(why.clone());
+            rows.push(row);
+            continue;
+        }
         match r {
             PrepareResult::Done {
                 value,
@@ -215,6 +267,9 @@ pub fn run(study: &Study, opts: &RunOptions, report: &dyn Fn(&str)) -> anyhow::R
                 corrupt += usize::from(was_corrupt);
                 match value {
                     Ok(pr) => {
+                        for w in &pr.warnings {
+                            tracing::warn!("{}: {w}", s.id);
+                        }
                         row.ams_choana_mm = Some(pr.ams_choana_mm);
                         prepared.push((key, pr));
                     }
@@ -242,8 +297,13 @@ pub fn run(study: &Study, opts: &RunOptions, report: &dyn Fn(&str)) -> anyhow::R
             failed: failed_prepare,
             corrupt,
             summary: format!(
-                "prepare: {} subjects: {cached} cached, {computed} computed, {failed_prepare} failed{} ({:.1} s)",
+                "prepare: {} subjects: {cached} cached, {computed} computed, {failed_prepare} failed{}{} ({:.1} s)",
                 study.subjects.len(),
+                if duplicates > 0 {
+                    format!(" ({duplicates} of them duplicates)")
+                } else {
+                    String::new()
+                },
                 if corrupt > 0 {
                     format!(", {corrupt} corrupt cache entries recomputed")
                 } else {
@@ -450,7 +510,7 @@ pub fn run(study: &Study, opts: &RunOptions, report: &dyn Fn(&str)) -> anyhow::R
     for r in &rows {
         rec.subjects.push(SubjectStatus {
             subject: r.id.clone(),
-            status: if r.failure.is_some() { "failed" } else { "ok" }.into(),
+            status: r.status().into(),
             reason: r.failure.clone().unwrap_or_default(),
         });
     }
@@ -597,7 +657,7 @@ fn prepare_cached(
         Lookup::Miss => {}
     }
     let stored = cache.store("prepare", key, |tmp| {
-        match prepare(
+        match prepare_with(
             id,
             file,
             input,
@@ -606,6 +666,7 @@ fn prepare_cached(
             tmp,
             &opts.limits,
             opts.truth_passages.get(id).map(PathBuf::as_path),
+            opts.fix_sides,
         ) {
             Ok(p) => {
                 std::fs::rename(&p.stack_path, tmp.join("stack.nrrd"))?;
@@ -619,6 +680,7 @@ fn prepare_cached(
                     scale_factor: p.scale_factor,
                     ams: p.ams,
                     choana: p.choana,
+                    warnings: p.warnings.clone(),
                 };
                 crate::io::atomic::write_bytes(
                     &tmp.join("meta.json"),
@@ -674,6 +736,7 @@ fn load_prepared(e: &Entry) -> anyhow::Result<Result<Prepared, String>> {
         skeleton,
         stack_path: e.path("stack.nrrd"),
         truth_path: truth.is_file().then_some(truth),
+        warnings: meta.warnings,
     }))
 }
 
@@ -688,9 +751,7 @@ fn subjects_table(rows: &[SubjectRow]) -> Table {
         )
         .with(
             "status",
-            rows.iter()
-                .map(|r| if r.failure.is_some() { "failed" } else { "ok" })
-                .collect::<Vec<_>>(),
+            rows.iter().map(SubjectRow::status).collect::<Vec<_>>(),
         )
         .with(
             "reason",

@@ -108,6 +108,27 @@ impl Table {
         self.columns.iter().map(|c| c.0.as_str()).collect()
     }
 
+    /// A float cell that is `Some(NaN)` or `Some(±∞)` (undefined values
+    /// must be `None`): the first, as `column `c` row r is v` (rows 1-based).
+    fn check_finite(&self) -> Result<(), String> {
+        for (name, v) in &self.columns {
+            if let Values::Float(x) = v {
+                if let Some((r, f)) = x
+                    .iter()
+                    .enumerate()
+                    .find_map(|(r, f)| f.filter(|f| !f.is_finite()).map(|f| (r, f)))
+                {
+                    return Err(format!(
+                        "column `{name}` row {} is {f}: no NaN or infinity may reach an output \
+                         table (an undefined value must be None, an empty cell)",
+                        r + 1
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
     fn to_frame(&self) -> Result<DataFrame, String> {
         let n = self.rows();
         let mut cols = Vec::with_capacity(self.columns.len());
@@ -139,6 +160,10 @@ impl Table {
     pub fn write(&self, dir: &Path) -> FileResult<[PathBuf; 2]> {
         let csv = dir.join(format!("{}.csv", self.name));
         let pq = dir.join(format!("{}.parquet", self.name));
+        if crate::io::finite::strict() {
+            self.check_finite()
+                .map_err(|m| FileError::new(&csv, Problem::Content(m)))?;
+        }
         let mut df = self
             .to_frame()
             .map_err(|m| FileError::new(&csv, Problem::Content(m)))?;
@@ -169,7 +194,9 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let t = Table::new("demo")
             .with("subject", vec!["a", "b", "c"])
-            .with("area_mm2", vec![Some(1.5), None, Some(f64::NAN)])
+            // A NaN given as Some(NaN) is refused in strict builds (see
+            // io::finite); undefined values are None.
+            .with("area_mm2", vec![Some(1.5), None, None])
             .with("index", vec![1usize, 2, 3])
             .with("ok", vec![true, false, true]);
         let [csv, pq] = t.write(dir.path()).unwrap();

@@ -348,6 +348,7 @@ pub fn encode(
     glb: bool,
     external: Option<&str>,
 ) -> (Vec<u8>, Vec<u8>) {
+    crate::io::finite::check_mesh("glTF", vertices);
     let mut bin = Vec::new();
     let mut lo = [f32::INFINITY; 3];
     let mut hi = [f32::NEG_INFINITY; 3];
@@ -445,6 +446,14 @@ pub fn encode_parts(
     asset_extras: serde_json::Value,
     glb: bool,
 ) -> Result<Vec<u8>, String> {
+    if crate::io::finite::strict() {
+        if let Some((i, a, v)) = crate::io::finite::first_non_finite(vertices) {
+            return Err(format!(
+                "vertex {i} has a non-finite coordinate {} = {v} (no NaN or infinity may reach an output mesh)",
+                ["x", "y", "z"][a]
+            ));
+        }
+    }
     use gltf::json::{self, validation::Checked::Valid, validation::USize64};
     let mut root = json::Root {
         asset: json::Asset {

@@ -227,6 +227,7 @@ fn remaining(reader: &mut BufReader<Cursor<&[u8]>>) -> Result<u64, Problem> {
 
 /// Encodes a mesh as PLY, ASCII or binary little-endian (for tests and exports).
 pub fn encode(vertices: &[[f64; 3]], faces: &[[u32; 3]], binary: bool) -> Vec<u8> {
+    crate::io::finite::check_mesh("PLY", vertices);
     use std::io::Write;
     let mut out = Vec::new();
     let fmt = if binary {

@@ -137,6 +137,7 @@ pub(crate) fn append(a: &mut RawMesh, b: RawMesh) -> Result<(), Problem> {
 /// Encodes triangles as binary STL (for tests and exports): 80-byte header,
 /// little-endian count, 50 bytes per triangle with its unit normal.
 pub fn encode_binary(vertices: &[[f64; 3]], faces: &[[u32; 3]]) -> Vec<u8> {
+    crate::io::finite::check_mesh("binary STL", vertices);
     let mut out = Vec::with_capacity(84 + 50 * faces.len());
     let mut header = [b' '; 80];
     header[..20].copy_from_slice(b"rhinomorph binary ST");
@@ -155,6 +156,7 @@ pub fn encode_binary(vertices: &[[f64; 3]], faces: &[[u32; 3]]) -> Vec<u8> {
 
 /// Encodes triangles as one ASCII STL solid.
 pub fn encode_ascii(name: &str, vertices: &[[f64; 3]], faces: &[[u32; 3]]) -> String {
+    crate::io::finite::check_mesh("ASCII STL", vertices);
     use std::fmt::Write;
     let mut s = format!("solid {name}\n");
     for t in faces {
@@ -197,6 +199,7 @@ pub fn encode_multisolid(
     parts: &[(&str, Vec<[u32; 3]>)],
     scale: f64,
 ) -> String {
+    crate::io::finite::check_mesh("multi-solid STL", vertices);
     use std::fmt::Write;
     let d = (6.0 - scale.log10()).round().clamp(0.0, 15.0) as usize;
     let v: Vec<[f64; 3]> = vertices.iter().map(|p| p.map(|c| c * scale)).collect();

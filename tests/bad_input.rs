@@ -1,0 +1,184 @@
+//! Bad inputs of the catalogue in docs/bad-input.md that are detected here
+//! (issue 14): NaN/∞ in float volumes, duplicate subjects, swapped right/left
+//! cavity labels (warned with the evidence; `--fix-sides` swaps them back),
+//! an empty label and a subject without a nasopharynx label.
+
+mod common;
+
+use rhinomorph::io::ReadLimits;
+use rhinomorph::prep::mask::LabelSpec;
+use rhinomorph::volume::{AnyVolume, Geometry, Volume};
+use std::path::Path;
+
+fn float_volume(nan_at: usize, value: f32) -> AnyVolume {
+    let g = Geometry::from_spacing([1.0, 1.0, 1.0], [0.0, 0.0, 0.0]).unwrap();
+    let mut s: Vec<f32> = (0..4 * 3 * 2).map(|i| i as f32 - 1000.0).collect();
+    s[nan_at] = value;
+    AnyVolume::F32(Volume::from_file_order([4, 3, 2], s, g).unwrap())
+}
+
+#[test]
+fn nan_and_infinity_in_float_volumes_are_refused_naming_the_file_and_voxel() {
+    let dir = tempfile::tempdir().unwrap();
+    for (name, value) in [
+        ("nan.nrrd", f32::NAN),
+        ("inf.nii", f32::INFINITY),
+        ("ninf.nii.gz", f32::NEG_INFINITY),
+    ] {
+        let p = dir.path().join(name);
+        // Sample 13 in file order = index (1, 0, 1).
+        rhinomorph::io::write_volume(&p, &float_volume(13, value)).unwrap();
+        let e = rhinomorph::io::read_volume(&p, &ReadLimits::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(name), "{e}");
+        assert!(
+            e.contains("1 float sample(s) are NaN or infinite") && e.contains("[1, 0, 1]"),
+            "{e}"
+        );
+    }
+    // Finite floats read.
+    let p = dir.path().join("ok.nrrd");
+    rhinomorph::io::write_volume(&p, &float_volume(13, 0.5)).unwrap();
+    assert!(rhinomorph::io::read_volume(&p, &ReadLimits::default()).is_ok());
+}
+
+fn labels(path: &Path) -> Volume<i32> {
+    rhinomorph::io::read_volume(path, &ReadLimits::default())
+        .unwrap()
+        .to_labels()
+        .unwrap()
+}
+
+fn swap_sides(v: &Volume<i32>) -> Volume<i32> {
+    let mut w = v.clone();
+    w.data.mapv_inplace(|x| match x {
+        3 => 4,
+        4 => 3,
+        o => o,
+    });
+    w
+}
+
+fn phantom(dir: &Path, n: usize) -> std::path::PathBuf {
+    let data = dir.join("data");
+    std::fs::write(dir.join("phantom.toml"), "spacing_mm = [1.0, 1.0, 2.0]\n").unwrap();
+    let st = common::bin()
+        .args([
+            "-q",
+            "phantom",
+            "--n",
+            &n.to_string(),
+            "--seed",
+            "5",
+            "--params",
+        ])
+        .arg(dir.join("phantom.toml"))
+        .arg("--out")
+        .arg(&data)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    data
+}
+
+#[test]
+fn side_check_finds_swapped_cavity_labels_from_the_anatomy() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = phantom(dir.path(), 1);
+    let v = labels(&data.join("S001_seg.nrrd"));
+    let spec = LabelSpec::default();
+    let c = rhinomorph::pipeline::prepare::side_check(&v, &spec).unwrap();
+    // LPS: the right cavity has the smaller x (+x is the patient's left).
+    assert!(!c.swapped(), "{c:?}");
+    assert!(c.left_x_mm - c.right_x_mm > 5.0, "{c:?}");
+    let s = rhinomorph::pipeline::prepare::side_check(&swap_sides(&v), &spec).unwrap();
+    assert!(s.swapped());
+    assert_eq!(s.right_x_mm, c.left_x_mm);
+    assert_eq!(s.left_x_mm, c.right_x_mm);
+    let m = s.message(&spec, false);
+    assert!(m.contains("label 3") && m.contains("--fix-sides"), "{m}");
+    // No cavity: no evidence either way.
+    let mut empty = v.clone();
+    empty.data.fill(0);
+    assert!(rhinomorph::pipeline::prepare::side_check(&empty, &spec).is_none());
+}
+
+#[test]
+fn run_excludes_duplicate_subjects_and_fixes_swapped_sides() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = phantom(dir.path(), 3);
+    // S009: the bytes of S001 under another id; S004: S002 with 3 ↔ 4.
+    std::fs::copy(data.join("S001_seg.nrrd"), data.join("S009_seg.nrrd")).unwrap();
+    let swapped = swap_sides(&labels(&data.join("S002_seg.nrrd")));
+    rhinomorph::io::write_volume(data.join("S004_seg.nrrd"), &AnyVolume::I32(swapped)).unwrap();
+    let mut toml = String::from(
+        "name = \"dup\"\nseed = 3\n[input]\nkind = \"labels\"\n\
+         [register]\nlambda = 10.0\nlambdas = [10.0]\n\
+         [slice]\nspacing_mm = 3.0\npixel_mm = 0.5\n[surface]\nfield_step = 3\n",
+    );
+    for id in ["S001", "S002", "S003", "S009", "S004"] {
+        toml += &format!("[[subjects]]\nfile = \"data/{id}_seg.nrrd\"\n");
+    }
+    let study = dir.path().join("dup.toml");
+    std::fs::write(&study, toml).unwrap();
+    let out = dir.path().join("out");
+    let o = common::bin()
+        .arg("run")
+        .arg(&study)
+        .args(["--fix-sides", "--threads", "2", "--out"])
+        .env("RHINOMORPH_CHECK_FINITE", "1")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("(1 of them duplicates)"), "{err}");
+    let warn = err
+        .lines()
+        .find(|l| l.contains("S004: right and left cavity labels look swapped"))
+        .unwrap_or_else(|| panic!("no side warning:\n{err}"));
+    assert!(warn.contains("Swapped back (--fix-sides)"), "{warn}");
+    assert!(
+        !err.lines()
+            .any(|l| l.contains("look swapped") && !l.contains("S004")),
+        "{err}"
+    );
+    let mut r = csv::Reader::from_path(out.join("tables/subjects.csv")).unwrap();
+    let rows: Vec<csv::StringRecord> = r.records().map(|x| x.unwrap()).collect();
+    let row = |id: &str| rows.iter().find(|x| &x[0] == id).unwrap().clone();
+    assert_eq!(&row("S009")[1], "excluded");
+    assert!(
+        row("S009")[2].starts_with("duplicate: ") && row("S009")[2].contains("subject S001"),
+        "{:?}",
+        row("S009")
+    );
+    // Swapped back, S004 is S002 again: the same AMS–choana distance.
+    assert_eq!(&row("S004")[1], "ok");
+    assert_eq!(&row("S004")[3], &row("S002")[3]);
+    let reg = std::fs::read_to_string(out.join("tables/registration.csv")).unwrap();
+    assert!(!reg.contains("S009") && reg.contains("S004"));
+}
+
+#[test]
+fn empty_and_missing_labels_are_listed() {
+    use rhinomorph::prep::mask::{MaskParams, from_labels};
+    let dir = tempfile::tempdir().unwrap();
+    let data = phantom(dir.path(), 1);
+    let v = labels(&data.join("S001_seg.nrrd"));
+    let p = MaskParams::default();
+    assert!(from_labels(&v, &p).is_ok());
+    // No nasopharynx label (5).
+    let mut no_np = v.clone();
+    no_np.data.mapv_inplace(|x| if x == 5 { 0 } else { x });
+    let e = from_labels(&no_np, &p).unwrap_err().to_string();
+    assert!(
+        e.contains("labels [5] are not in the volume") && e.contains("labels present: [3, 4]"),
+        "{e}"
+    );
+    // An empty label map.
+    let mut empty = v;
+    empty.data.fill(0);
+    let e = from_labels(&empty, &p).unwrap_err().to_string();
+    assert!(e.contains("labels [3, 4, 5] are not in the volume"), "{e}");
+}
