@@ -171,11 +171,13 @@ fn empty_and_missing_labels_are_listed() {
     // No nasopharynx label (5).
     let mut no_np = v.clone();
     no_np.data.mapv_inplace(|x| if x == 5 { 0 } else { x });
-    let e = from_labels(&no_np, &p).unwrap_err().to_string();
-    assert!(
-        e.contains("labels [5] are not in the volume") && e.contains("labels present: [3, 4]"),
-        "{e}"
-    );
+    // The mask is made (its cavities are there), the landmarks are not:
+    // the choana is the cavities' interface with the nasopharynx.
+    let m = from_labels(&no_np, &p).unwrap();
+    let e = rhinomorph::align::landmarks::from_label_mask(&m)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("the mask has no nasopharynx"), "{e}");
     // An empty label map.
     let mut empty = v;
     empty.data.fill(0);
