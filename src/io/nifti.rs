@@ -47,7 +47,9 @@ fn is_gzip(path: &Path) -> std::io::Result<bool> {
 /// Reads a `.nii` or `.nii.gz` file (gzip is detected from the bytes).
 pub fn read(path: impl AsRef<Path>, limits: &ReadLimits) -> FileResult<Raster> {
     let path = path.as_ref();
-    read_inner(path, limits).map_err(|p| FileError::new(path, p))
+    read_inner(path, limits)
+        .and_then(|r| super::check_finite(&r).map(|()| r))
+        .map_err(|p| FileError::new(path, p))
 }
 
 fn read_inner(path: &Path, limits: &ReadLimits) -> Result<Raster, Problem> {
@@ -146,10 +148,7 @@ fn read_inner(path: &Path, limits: &ReadLimits) -> Result<Raster, Problem> {
     )?;
     let n = claimed as usize;
     let expected = n as u64 * scalar.size() as u64;
-    let mut bytes = Vec::with_capacity(expected.min(1 << 26) as usize);
-    (&mut stream)
-        .take(expected + 1)
-        .read_to_end(&mut bytes)
+    let bytes = super::limits::read_at_most(&mut stream, expected + 1)
         .map_err(|e| Problem::Compression(e.to_string()))?;
     if (bytes.len() as u64) < expected {
         return Err(Problem::Truncated {
@@ -345,7 +344,7 @@ pub fn write(path: impl AsRef<Path>, volume: &AnyVolume) -> FileResult<()> {
         .filter(|d| !d.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir).map_err(|e| FileError::new(path, e))?;
-    let tmp = tempfile::Builder::new()
+    let tmp = super::atomic::file_builder()
         .prefix(".rhinomorph-")
         .suffix(if gz { ".nii.gz" } else { ".nii" })
         .tempfile_in(dir)
