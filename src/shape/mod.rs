@@ -51,6 +51,8 @@ pub mod export;
 pub mod figures;
 pub mod formula;
 pub mod gpa;
+#[cfg(feature = "lapack")]
+pub mod lapack;
 pub mod nasal;
 pub mod pairwise;
 pub mod pca;

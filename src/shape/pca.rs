@@ -11,6 +11,11 @@
 //! When n < p·k (the usual case in morphometrics) the decomposition works on
 //! the n × n Gram matrix `X Xᵀ` instead of the (p·k)² covariance matrix:
 //! `X Xᵀ u = d² u`, loadings `v = Xᵀ u / d`, scores `X v = d u`.
+//!
+//! The symmetric eigen-decomposition is nalgebra's pure-Rust
+//! `SymmetricEigen` by default, LAPACK `dsyevd` on the system OpenBLAS with
+//! the `lapack` feature ([`super::lapack`]); [`pca_with`] picks one
+//! explicitly ([`Eigen`]).
 
 use super::{Config, ShapeError, ShapeResult};
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
@@ -72,8 +77,48 @@ pub fn two_d_array(configs: &[Config]) -> DMatrix<f64> {
     DMatrix::from_fn(configs.len(), p * k, |i, j| configs[i][(j / k, j % k)])
 }
 
-/// PCA of aligned configurations (see the module docs).
+/// Which symmetric eigen-solver the PCA uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Eigen {
+    /// nalgebra's `SymmetricEigen` (pure Rust).
+    Native,
+    /// LAPACK `dsyevd` on the system OpenBLAS.
+    #[cfg(feature = "lapack")]
+    Lapack,
+}
+
+impl Default for Eigen {
+    /// LAPACK with the `lapack` feature, else the pure-Rust solver.
+    fn default() -> Self {
+        #[cfg(feature = "lapack")]
+        return Self::Lapack;
+        #[cfg(not(feature = "lapack"))]
+        Self::Native
+    }
+}
+
+/// Eigenvalues and eigenvectors (columns) of a symmetric matrix, in the
+/// solver's order.
+fn symmetric_eigen(m: DMatrix<f64>, solver: Eigen) -> ShapeResult<(DVector<f64>, DMatrix<f64>)> {
+    match solver {
+        Eigen::Native => {
+            let e = SymmetricEigen::new(m);
+            Ok((e.eigenvalues, e.eigenvectors))
+        }
+        #[cfg(feature = "lapack")]
+        Eigen::Lapack => super::lapack::symmetric_eigen(m)
+            .map_err(|e| ShapeError::Params(format!("PCA eigen-decomposition: {e}"))),
+    }
+}
+
+/// PCA of aligned configurations (see the module docs), with the default
+/// eigen-solver ([`Eigen::default`]).
 pub fn pca(configs: &[Config], params: &PcaParams) -> ShapeResult<Pca> {
+    pca_with(configs, params, Eigen::default())
+}
+
+/// PCA of aligned configurations with the given eigen-solver.
+pub fn pca_with(configs: &[Config], params: &PcaParams, solver: Eigen) -> ShapeResult<Pca> {
     params.validate()?;
     let n = configs.len();
     if n < 2 {
@@ -99,14 +144,14 @@ pub fn pca(configs: &[Config], params: &PcaParams) -> ShapeResult<Pca> {
     } else {
         x.transpose() * &x
     };
-    let eig = SymmetricEigen::new(cross);
-    let mut order: Vec<usize> = (0..eig.eigenvalues.len()).collect();
-    order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
-    let d1 = eig.eigenvalues[order[0]].max(0.0).sqrt();
+    let (eigenvalues_all, eigenvectors) = symmetric_eigen(cross, solver)?;
+    let mut order: Vec<usize> = (0..eigenvalues_all.len()).collect();
+    order.sort_by(|&a, &b| eigenvalues_all[b].total_cmp(&eigenvalues_all[a]));
+    let d1 = eigenvalues_all[order[0]].max(0.0).sqrt();
     let keep: Vec<usize> = order
         .into_iter()
         .filter(|&i| {
-            let d = eig.eigenvalues[i].max(0.0).sqrt();
+            let d = eigenvalues_all[i].max(0.0).sqrt();
             d > params.tol * d1 && d > 0.0
         })
         .collect();
@@ -114,8 +159,8 @@ pub fn pca(configs: &[Config], params: &PcaParams) -> ShapeResult<Pca> {
     let mut loadings = DMatrix::zeros(q, m);
     let mut eigenvalues = Vec::with_capacity(m);
     for (c, &i) in keep.iter().enumerate() {
-        let d2 = eig.eigenvalues[i];
-        let u = eig.eigenvectors.column(i);
+        let d2 = eigenvalues_all[i];
+        let u = eigenvectors.column(i);
         let mut v = if gram {
             (x.transpose() * u) / d2.sqrt()
         } else {
