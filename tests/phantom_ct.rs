@@ -51,7 +51,11 @@ fn ct_phantom_air_removal_and_landmarks_meet_the_truth() {
     for (id, dice, da, dc, ang) in &rows {
         assert!(*dice >= 0.995, "{id}: Dice {dice}");
         assert!(*da < 2.5, "{id}: AMS off by {da} mm");
-        assert!(*dc < 2.5, "{id}: choana off by {dc} mm");
+        // The choana by coronal tracking (align::track): 0.5–4.0 mm here
+        // (seed 11), where the mid-sagittal section rule gave 0.5–2.3 mm; on
+        // the 9 real NasalSeg CT cases tracking is 1.9–4.4 mm from the label
+        // choana and the section rule was 7–45 mm off on 4 of them.
+        assert!(*dc < 4.5, "{id}: choana off by {dc} mm");
         assert!(*ang < 2.5, "{id}: normal off by {ang}°");
     }
 }

@@ -1,8 +1,11 @@
 //! The CT path of `rhinomorph run` against the label path on the same 9
 //! NasalSeg cases: `analyses/nasalseg-ct.toml` vs
 //! `analyses/ci/nasalseg-ct9-labels.toml`, Dice of the two averages'
-//! median-mask stacks (normalised frame). Two full runs (~3–4 min on 2
-//! cores), so ignored by default:
+//! median-mask stacks (normalised frame). Measured (session 5, CT study with
+//! `ams = "floor"`): Dice 0.486 (was 0.299); the CT average holds 941 k
+//! airway pixels against 442 k (sinuses and the oral cavity stay in the CT
+//! mask: `drop_sinuses` is not built), so the 0.85 is not met and
+//! this test fails. Two full runs (~5–7 min on 2 cores), so ignored by default:
 //! `cargo test --release --test run_ct -- --ignored --nocapture`.
 
 mod common;
