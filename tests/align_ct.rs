@@ -101,7 +101,12 @@ fn ct_landmarks_agree_with_the_label_landmarks_of_the_same_case() {
     assert_eq!(ok.len(), 9, "only {} of 9 cases got CT landmarks", ok.len());
     for r in &ok {
         // Measured: choana 1.9–4.4 mm (tracking), planes ≤ 6.8° (P044).
-        assert!(r.2 < 5.0, "{}: CT choana {} mm off the label choana", r.0, r.2);
+        assert!(
+            r.2 < 5.0,
+            "{}: CT choana {} mm off the label choana",
+            r.0,
+            r.2
+        );
         assert!(
             r.3 < 7.0,
             "{}: CT septum plane {}° off the label plane",

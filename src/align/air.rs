@@ -370,8 +370,7 @@ pub fn from_air_mask(mask: &AirwayMask) -> Result<Landmarks, AlignError> {
     let (c, n, ch, _) = plane_and_choana(mask)?;
     let axes = PlaneAxes::new(c, n);
     let sided = split_by_plane(mask, c, n);
-    let ams = ams::floor_end(&sided, &axes)
-        .ok_or(AlignError::Missing("anterior nasal floor"))?;
+    let ams = ams::floor_end(&sided, &axes).ok_or(AlignError::Missing("anterior nasal floor"))?;
     let lm = Landmarks {
         ams: [ams.x, ams.y, ams.z],
         choana: [ch.x, ch.y, ch.z],
