@@ -295,8 +295,7 @@ pub fn track(mask: &AirwayMask, axes: &PlaneAxes) -> Result<Tracked, AlignError>
     let (mut rp, mut lp) = (r_seed, l_seed);
     let (mut r_gap, mut l_gap) = (0usize, 0usize);
     let mut merged = None;
-    for r in r0 + 1..order.len() {
-        let p = order[r];
+    for (r, &p) in order.iter().enumerate().skip(r0 + 1) {
         let (lab, sizes) = components(&air_of(p));
         let hr = overlapping(&lab, sizes.len(), &rp);
         let hl = overlapping(&lab, sizes.len(), &lp);
