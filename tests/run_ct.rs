@@ -11,38 +11,7 @@
 mod common;
 
 use rhinomorph::pipeline::prepare::read_stack;
-use rhinomorph::slice::SliceStack;
 use std::path::Path;
-
-/// Dice of the airway (class ≠ 0) of two stacks in the normalised frame:
-/// every pixel of `a` is compared with the nearest pixel of `b` (the grids
-/// share pixel size and spacing; their origins may differ).
-fn dice(a: &SliceStack, b: &SliceStack) -> f64 {
-    assert!((a.pixel_mm - b.pixel_mm).abs() < 1e-9 && (a.spacing_mm - b.spacing_mm).abs() < 1e-9);
-    let (na, nb) = (
-        a.classes.iter().filter(|c| **c != 0).count(),
-        b.classes.iter().filter(|c| **c != 0).count(),
-    );
-    let mut both = 0usize;
-    for ((ix, iy, iz), c) in a.classes.indexed_iter() {
-        if *c == 0 {
-            continue;
-        }
-        let x = a.origin_mm[0] + ix as f64 * a.pixel_mm;
-        let y = a.origin_mm[1] + iy as f64 * a.spacing_mm;
-        let z = a.origin_mm[2] + iz as f64 * a.pixel_mm;
-        let jx = ((x - b.origin_mm[0]) / b.pixel_mm).round();
-        let jy = ((y - b.origin_mm[1]) / b.spacing_mm).round();
-        let jz = ((z - b.origin_mm[2]) / b.pixel_mm).round();
-        if jx < 0.0 || jy < 0.0 || jz < 0.0 {
-            continue;
-        }
-        if let Some(v) = b.classes.get([jx as usize, jy as usize, jz as usize]) {
-            both += usize::from(*v != 0);
-        }
-    }
-    2.0 * both as f64 / (na + nb) as f64
-}
 
 #[test]
 #[ignore = "two full studies (~3–4 min); run with --ignored"]
@@ -74,7 +43,9 @@ fn ct_average_agrees_with_the_label_average_of_the_same_cases() {
         );
         stacks.push(read_stack(&out.join("stacks/average.nrrd")).unwrap());
     }
-    let d = dice(&stacks[0], &stacks[1]);
+    assert!((stacks[0].pixel_mm - stacks[1].pixel_mm).abs() < 1e-9);
+    assert!((stacks[0].spacing_mm - stacks[1].spacing_mm).abs() < 1e-9);
+    let d = stacks[0].airway_dice(&stacks[1]);
     println!("Dice of the CT and label averages' median masks: {d:.3}");
     assert!(d >= 0.85, "Dice {d:.3}");
 }

@@ -117,6 +117,37 @@ pub struct SliceStack {
 }
 
 impl SliceStack {
+    /// Dice of the airway (class ≠ 0) of two stacks in the normalised frame:
+    /// every airway pixel of `self` is compared with the nearest pixel of
+    /// `other` (same pixel size and spacing; the origins may differ).
+    pub fn airway_dice(&self, other: &SliceStack) -> f64 {
+        let (a, b) = (self, other);
+        let (na, nb) = (
+            a.classes.iter().filter(|c| **c != 0).count(),
+            b.classes.iter().filter(|c| **c != 0).count(),
+        );
+        let mut both = 0usize;
+        for ((ix, iy, iz), c) in a.classes.indexed_iter() {
+            if *c == 0 {
+                continue;
+            }
+            let x = a.origin_mm[0] + ix as f64 * a.pixel_mm;
+            let y = a.origin_mm[1] + iy as f64 * a.spacing_mm;
+            let z = a.origin_mm[2] + iz as f64 * a.pixel_mm;
+            let j = [
+                ((x - b.origin_mm[0]) / b.pixel_mm).round(),
+                ((y - b.origin_mm[1]) / b.spacing_mm).round(),
+                ((z - b.origin_mm[2]) / b.pixel_mm).round(),
+            ];
+            if j.iter().any(|v| *v < 0.0) {
+                continue;
+            }
+            if let Some(v) = b.classes.get([j[0] as usize, j[1] as usize, j[2] as usize]) {
+                both += usize::from(*v != 0);
+            }
+        }
+        2.0 * both as f64 / (na + nb) as f64
+    }
     /// Number of slices.
     pub fn len(&self) -> usize {
         self.classes.shape()[1]
