@@ -98,7 +98,9 @@ fn positive(v: f64) -> bool {
     v.is_finite() && v > 0.0
 }
 
-/// Label numbers of a label map: right cavity, left cavity, nasopharynx.
+/// Label numbers of a label map: right cavity, left cavity, nasopharynx,
+/// and optionally the right and left maxillary sinus (evidence for the side
+/// check only; `labels = [3, 4, 5, 1, 2]` for NasalSeg).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub struct LabelNumbers {
     /// Right nasal cavity.
@@ -107,6 +109,9 @@ pub struct LabelNumbers {
     pub left: i32,
     /// Nasopharynx.
     pub nasopharynx: i32,
+    /// Right and left maxillary sinus, when given.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sinuses: Option<[i32; 2]>,
 }
 
 impl Default for LabelNumbers {
@@ -116,16 +121,18 @@ impl Default for LabelNumbers {
             right: 3,
             left: 4,
             nasopharynx: 5,
+            sinuses: None,
         }
     }
 }
 
 impl LabelNumbers {
-    /// From a list, which must hold three distinct positive integers.
+    /// From a list, which must hold three (or five, with the sinuses)
+    /// distinct positive integers.
     pub fn from_list(v: &[i64]) -> Result<Self, String> {
-        if v.len() != 3 {
+        if v.len() != 3 && v.len() != 5 {
             return Err(format!(
-                "the label list must be three numbers (right cavity, left cavity, nasopharynx), got {} ({:?})",
+                "the label list must be three numbers (right cavity, left cavity, nasopharynx), or five with the right and left maxillary sinus, got {} ({:?})",
                 v.len(),
                 v
             ));
@@ -137,13 +144,16 @@ impl LabelNumbers {
                 ));
             }
         }
-        if v[0] == v[1] || v[1] == v[2] || v[0] == v[2] {
-            return Err(format!("the three labels must differ, got {v:?}"));
+        for (i, a) in v.iter().enumerate() {
+            if v[..i].contains(a) {
+                return Err(format!("the labels must differ, got {v:?}"));
+            }
         }
         Ok(Self {
             right: v[0] as i32,
             left: v[1] as i32,
             nasopharynx: v[2] as i32,
+            sinuses: (v.len() == 5).then(|| [v[3] as i32, v[4] as i32]),
         })
     }
 

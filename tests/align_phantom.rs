@@ -52,9 +52,10 @@ fn automatic_landmarks_find_the_phantom_truth() {
     );
     assert!(worst.1 < 2.0, "choana off by {} mm", worst.1);
     assert!(worst.2 < 3.0, "normal off by {}°", worst.2);
-    assert!(
-        worst.0 < 6.0,
-        "AMS off by {} mm (issue target: 2 mm, not met yet)",
-        worst.0
-    );
+    // Head-frame floor rule (ams::floor_end_head_frame), seed 7: 11 of 12
+    // within 2 mm, worst 3.05 mm (S007, 2.9 mm along y); the scanner-frame
+    // rule reached 5.6 mm. The issue's 2 mm is not met for every subject.
+    let within_2mm = rows.iter().filter(|r| r.1 < 2.0).count();
+    assert!(within_2mm >= 11, "only {within_2mm} of 12 AMS within 2 mm");
+    assert!(worst.0 < 3.5, "AMS off by {} mm", worst.0);
 }

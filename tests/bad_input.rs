@@ -184,3 +184,124 @@ fn empty_and_missing_labels_are_listed() {
     let e = from_labels(&empty, &p).unwrap_err().to_string();
     assert!(e.contains("labels [3, 4, 5] are not in the volume"), "{e}");
 }
+
+/// A 20 × 4 × 4 label map (1 mm voxels, LPS x = index): right cavity at
+/// x 6–8, left at 11–13, right sinus at 1–3, left at 16–18 — then relabelled.
+fn four_labels(map: [i32; 4]) -> Volume<i32> {
+    let g = Geometry::from_spacing([1.0, 1.0, 1.0], [0.0, 0.0, 0.0]).unwrap();
+    let mut s = vec![0i32; 20 * 4 * 4];
+    for k in 0..4 {
+        for j in 0..4 {
+            for i in 0..20 {
+                let v = match i {
+                    6..=8 => map[0],
+                    11..=13 => map[1],
+                    1..=3 => map[2],
+                    16..=18 => map[3],
+                    _ => 0,
+                };
+                s[i + 20 * (j + 4 * k)] = v;
+            }
+        }
+    }
+    Volume::from_file_order([20, 4, 4], s, g).unwrap()
+}
+
+#[test]
+fn sinus_labels_tell_swapped_cavity_labels_from_a_mirrored_scan() {
+    use rhinomorph::pipeline::prepare::{SideVerdict, side_check};
+    let spec = LabelSpec {
+        sinuses: Some([1, 2]),
+        ..LabelSpec::default()
+    };
+    // [label at right cavity, left cavity, right sinus, left sinus].
+    for (map, verdict, swapped, words) in [
+        (
+            [3, 4, 1, 2],
+            SideVerdict::Consistent,
+            false,
+            "sides consistent",
+        ),
+        (
+            [4, 3, 1, 2],
+            SideVerdict::CavitiesSwapped,
+            true,
+            "sinuses are on their sides",
+        ),
+        ([4, 3, 2, 1], SideVerdict::ScanMirrored, false, "mirrored"),
+        (
+            [3, 4, 2, 1],
+            SideVerdict::SinusesSwapped,
+            false,
+            "sinus labels look swapped",
+        ),
+    ] {
+        let c = side_check(&four_labels(map), &spec).unwrap();
+        assert_eq!(c.verdict(), verdict, "{map:?}: {c:?}");
+        assert_eq!(c.swapped(), swapped, "{map:?}");
+        let m = c.message(&spec, false);
+        assert!(m.contains(words) && m.contains("label 1"), "{map:?}: {m}");
+        // Centroids: x = 7 and 12 (cavities), 2 and 17 (sinuses), as labelled.
+        let rc = if map[0] == 3 { 7.0 } else { 12.0 };
+        assert!((c.right_x_mm - rc).abs() < 1e-9, "{c:?}");
+    }
+    // Without sinus labels asked for, a mirrored scan reads as swapped cavities.
+    let c = side_check(&four_labels([4, 3, 2, 1]), &LabelSpec::default()).unwrap();
+    assert_eq!(c.sinus_x_mm, None);
+    assert_eq!(c.verdict(), SideVerdict::CavitiesSwapped);
+    assert!(c.message(&LabelSpec::default(), false).contains("LPS/RAS"));
+    // Sinus labels asked for but absent: the cavities decide.
+    let c = side_check(&four_labels([4, 3, 0, 0]), &spec).unwrap();
+    assert_eq!(c.sinus_x_mm, None);
+    assert!(c.swapped());
+}
+
+#[test]
+fn all_27_nasalseg_cases_have_cavities_and_sinuses_on_their_sides() {
+    let Some(dir) = common::shared("data/nasalseg/labels") else {
+        return;
+    };
+    let spec = LabelSpec {
+        sinuses: Some([1, 2]),
+        ..LabelSpec::default()
+    };
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.to_string_lossy().ends_with("_seg.nrrd"))
+        .collect();
+    files.sort();
+    assert_eq!(files.len(), 27);
+    let mut with_sinuses = 0;
+    for f in &files {
+        let c = rhinomorph::pipeline::prepare::side_check(&labels(f), &spec).unwrap();
+        assert_eq!(
+            c.verdict(),
+            rhinomorph::pipeline::prepare::SideVerdict::Consistent,
+            "{}: {c:?}",
+            f.display()
+        );
+        if let Some([r, l]) = c.sinus_x_mm {
+            // Each sinus lateral of its cavity.
+            assert!(
+                r < c.right_x_mm && l > c.left_x_mm,
+                "{}: {c:?}",
+                f.display()
+            );
+            with_sinuses += 1;
+        }
+    }
+    eprintln!("27 NasalSeg cases consistent, {with_sinuses} with both sinuses labelled");
+    assert_eq!(with_sinuses, 27);
+    // P001 mirrored by its header (x axis flipped: LPS read as RAS), and with
+    // only its cavity labels swapped.
+    use rhinomorph::pipeline::prepare::SideVerdict;
+    let v = labels(&files[0]);
+    let mut mirrored = v.clone();
+    mirrored.geometry.directions.column_mut(0).neg_mut();
+    mirrored.geometry.origin.x = -mirrored.geometry.origin.x;
+    let c = rhinomorph::pipeline::prepare::side_check(&mirrored, &spec).unwrap();
+    assert_eq!(c.verdict(), SideVerdict::ScanMirrored, "{c:?}");
+    let c = rhinomorph::pipeline::prepare::side_check(&swap_sides(&v), &spec).unwrap();
+    assert_eq!(c.verdict(), SideVerdict::CavitiesSwapped, "{c:?}");
+}

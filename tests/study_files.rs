@@ -84,7 +84,8 @@ fn a_full_study_file_parses() {
             labels: LabelNumbers {
                 right: 13,
                 left: 14,
-                nasopharynx: 15
+                nasopharynx: 15,
+                sinuses: None,
             }
         }
     );
@@ -163,6 +164,28 @@ fn a_missing_subject_file_is_named() {
 }
 
 #[test]
+fn five_labels_add_the_sinuses() {
+    let fx = Fixture::new();
+    let t = MINI.replace(
+        "kind = \"labels\"",
+        "kind = \"labels\"\nlabels = [3, 4, 5, 1, 2]",
+    );
+    let (_, r) = fx.study("five.toml", &t);
+    let s = r.unwrap();
+    assert_eq!(
+        s.input,
+        InputKind::Labels {
+            labels: LabelNumbers {
+                right: 3,
+                left: 4,
+                nasopharynx: 5,
+                sinuses: Some([1, 2]),
+            }
+        }
+    );
+}
+
+#[test]
 fn label_lists_must_be_three_numbers() {
     for (labels, want) in [
         ("[3, 4]", "three numbers"),
@@ -170,6 +193,8 @@ fn label_lists_must_be_three_numbers() {
         ("[3, 4, \"x\"]", "expected i64"),
         ("[3, 4, 5.5]", "`5.5`"),
         ("[3, 3, 5]", "differ"),
+        ("[3, 4, 5, 1, 3]", "differ"),
+        ("[3, 4, 5, 1, 2, 6]", "or five"),
         ("[0, 4, 5]", "background"),
         ("3", "sequence"),
     ] {

@@ -11,8 +11,7 @@
 //! height — in front of it the vestibule floor rises. Both are averaged over
 //! the two sides and put on the plane.
 //!
-//! **Head frame** ([`floor_end_head_frame`]; used by CT studies with
-//! `ams = "floor"`, NOT yet by the label path, see below): "flat"
+//! **Head frame** ([`floor_end_head_frame`], used by the label path): "flat"
 //! and "anterior" measured along scanner +z and its in-plane normal make the
 //! point depend on the head's pitch (on the demo cohort the AMS y error
 //! followed the pitch, correlation −0.98, and was the shape analysis's PC1).
@@ -21,11 +20,7 @@
 //! seed 7) AMS is then within 0.8–3.1 mm of the truth (11 of 12 within
 //! 2 mm; the scanner frame reached 5.6 mm): the 1.5 mm height tolerance,
 //! needed because NasalSeg slices are 1.5 mm thick, still lets the point
-//! slide up the phantom's 20° vestibule floor. With it in the label path the
-//! demo's `shape ~ group` reached p 0.008 (0.140 without), but the CI surface
-//! check then failed on NasalSeg P044 (Hausdorff max 1.74 mm > 1.1 mm slice
-//! spacing, reference → export; not investigated), so the label path keeps
-//! the scanner frame until that is understood.
+//! slide up the phantom's 20° vestibule floor.
 //!
 //! The real labels do not look like the phantom here (`examples/floor_profile.rs`,
 //! 8 cases): the front 8–16 mm of the label floor is a trough 2–6 mm *below*

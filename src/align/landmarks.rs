@@ -16,7 +16,7 @@
 //!   the rule and its measured limitation). A surrogate, not the bone point.
 
 use super::AlignError;
-use super::ams::{PlaneAxes, floor_end};
+use super::ams::{PlaneAxes, floor_end_head_frame};
 use crate::frame::LpsPoint;
 use crate::prep::edt::edt;
 use crate::prep::{AirwayClass, AirwayMask};
@@ -112,7 +112,8 @@ pub fn from_label_mask(mask: &AirwayMask) -> Result<Landmarks, AlignError> {
         &g,
     )?;
     let axes = PlaneAxes::new(c, normal);
-    let ams = floor_end(mask, &axes).ok_or(AlignError::Missing("anterior nasal floor"))?;
+    let ams = floor_end_head_frame(mask, &axes, &choana)
+        .ok_or(AlignError::Missing("anterior nasal floor"))?;
     let lm = Landmarks {
         ams: [ams.x, ams.y, ams.z],
         choana: [choana.x, choana.y, choana.z],

@@ -27,6 +27,7 @@ pub fn from_study(study: &Study, out: &Path, global: &GlobalArgs) -> anyhow::Res
             right: labels.right,
             left: labels.left,
             nasopharynx: labels.nasopharynx,
+            sinuses: labels.sinuses,
         }),
         InputKind::Ct { hu_threshold, ams } => Input::Ct {
             hu_threshold: *hu_threshold,

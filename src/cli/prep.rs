@@ -68,10 +68,11 @@ impl InputArgs {
             .map(|s| s.trim().parse::<i32>())
             .collect::<Result<_, _>>()
             .ok()
-            .filter(|v: &Vec<i32>| v.len() == 3)
+            .filter(|v: &Vec<i32>| v.len() == 3 || v.len() == 5)
             .with_context(|| {
                 format!(
-                    "--labels `{}`: expected three integers R,L,NP such as 3,4,5",
+                    "--labels `{}`: expected three integers R,L,NP such as 3,4,5 \
+                     (or five, R,L,NP,RS,LS with the maxillary sinuses)",
                     self.labels
                 )
             })?;
@@ -80,6 +81,7 @@ impl InputArgs {
                 right: v[0],
                 left: v[1],
                 nasopharynx: v[2],
+                sinuses: (v.len() == 5).then(|| [v[3], v[4]]),
             },
             hu_threshold: self.threshold,
             ..Default::default()

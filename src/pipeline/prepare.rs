@@ -55,59 +55,132 @@ pub struct Prepared {
 /// +x is the patient's left). The right cavity lies on the patient's right of
 /// the mid-sagittal plane, so its centroid must have the smaller x; the
 /// opposite means the two labels are swapped — or the header's x axis is
-/// flipped (an LPS/RAS confusion), which mirrors the whole scan.
+/// flipped (an LPS/RAS confusion), which mirrors the whole scan. When the
+/// maxillary sinuses are labelled ([`LabelSpec::sinuses`]) they tell the two
+/// apart: each sinus lies beside its own cavity, so sinuses on the right
+/// sides with mirrored cavities mean swapped cavity labels, and sinuses
+/// mirrored with the cavities mean a mirrored scan.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SideCheck {
     /// Centroid x (LPS mm) of the right-cavity label.
     pub right_x_mm: f64,
     /// Centroid x (LPS mm) of the left-cavity label.
     pub left_x_mm: f64,
+    /// Centroid x (LPS mm) of the right and left sinus labels, when both
+    /// were asked for and are present.
+    pub sinus_x_mm: Option<[f64; 2]>,
+}
+
+/// What [`SideCheck`] concludes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SideVerdict {
+    /// Cavities (and sinuses, when labelled) on their sides.
+    Consistent,
+    /// The cavity labels are swapped (the sinuses, when labelled, are not).
+    CavitiesSwapped,
+    /// Cavities and sinuses are both mirrored: the scan is mirrored (a
+    /// flipped x axis in the header), not the labels.
+    ScanMirrored,
+    /// The cavities are on their sides but the sinus labels are swapped.
+    SinusesSwapped,
 }
 
 impl SideCheck {
-    /// The right cavity's centroid lies on the patient's left of the left one's.
+    /// The verdict from the centroids.
+    pub fn verdict(&self) -> SideVerdict {
+        let cavities_mirrored = self.right_x_mm > self.left_x_mm;
+        let sinuses_mirrored = self.sinus_x_mm.map(|[r, l]| r > l);
+        match (cavities_mirrored, sinuses_mirrored) {
+            (false, Some(true)) => SideVerdict::SinusesSwapped,
+            (false, _) => SideVerdict::Consistent,
+            (true, Some(true)) => SideVerdict::ScanMirrored,
+            (true, _) => SideVerdict::CavitiesSwapped,
+        }
+    }
+
+    /// The cavity labels should be swapped (what `--fix-sides` does).
     pub fn swapped(&self) -> bool {
-        self.right_x_mm > self.left_x_mm
+        self.verdict() == SideVerdict::CavitiesSwapped
+    }
+
+    /// Anything to warn about.
+    pub fn suspicious(&self) -> bool {
+        self.verdict() != SideVerdict::Consistent
     }
 
     /// The warning, with its evidence.
     pub fn message(&self, labels: &LabelSpec, fixed: bool) -> String {
-        format!(
-            "right and left cavity labels look swapped: the right cavity (label {}) has its \
-             centroid at LPS x = {:.1} mm, on the patient's left of the left cavity (label {}, \
-             x = {:.1} mm; +x is the patient's left). {}",
-            labels.right,
-            self.right_x_mm,
-            labels.left,
-            self.left_x_mm,
-            if fixed {
-                "Swapped back (--fix-sides)."
-            } else {
-                "Check the labels (or an LPS/RAS flip of the header); --fix-sides swaps them."
-            }
-        )
+        let cavities = format!(
+            "the right cavity (label {}) has its centroid at LPS x = {:.1} mm, the left cavity \
+             (label {}) at x = {:.1} mm (+x is the patient's left)",
+            labels.right, self.right_x_mm, labels.left, self.left_x_mm
+        );
+        let sinuses = match (self.sinus_x_mm, labels.sinuses) {
+            (Some([r, l]), Some([lr, ll])) => format!(
+                "; the right maxillary sinus (label {lr}) at x = {r:.1} mm, the left (label {ll}) \
+                 at x = {l:.1} mm"
+            ),
+            _ => String::new(),
+        };
+        match self.verdict() {
+            SideVerdict::Consistent => format!("sides consistent: {cavities}{sinuses}"),
+            SideVerdict::CavitiesSwapped => format!(
+                "right and left cavity labels look swapped: {cavities}{sinuses}. {}",
+                if fixed {
+                    "Swapped back (--fix-sides)."
+                } else if sinuses.is_empty() {
+                    "Check the labels (or an LPS/RAS flip of the header); --fix-sides swaps them."
+                } else {
+                    "The sinuses are on their sides, so the cavity labels are swapped; \
+                     --fix-sides swaps them."
+                }
+            ),
+            SideVerdict::ScanMirrored => format!(
+                "the scan looks mirrored left-right: {cavities}{sinuses} — cavities and sinuses \
+                 are both on the wrong side, which a flipped x axis in the header (LPS/RAS \
+                 confusion) does, not swapped labels. Fix the header; --fix-sides does not swap \
+                 the labels of a mirrored scan."
+            ),
+            SideVerdict::SinusesSwapped => format!(
+                "the maxillary sinus labels look swapped (the cavities are on their sides): \
+                 {cavities}{sinuses}. The sinuses are not part of the airway; nothing changed."
+            ),
+        }
     }
 }
 
-/// Centroids of the right and left cavity labels; `None` when either is empty.
+/// Centroids of the right and left cavity labels (and of the sinus labels,
+/// when [`LabelSpec::sinuses`] is given and both are present); `None` when
+/// either cavity is empty.
 pub fn side_check(labels_volume: &Volume<i32>, labels: &LabelSpec) -> Option<SideCheck> {
-    let (mut r, mut l) = ((0.0, 0u64), (0.0, 0u64));
+    // Sums of x and counts: right cavity, left cavity, right sinus, left sinus.
+    let mut acc = [(0.0f64, 0u64); 4];
+    let [rs, ls] = labels.sinuses.unwrap_or([i32::MIN, i32::MIN]);
     let g = &labels_volume.geometry;
     for ((i, j, k), &v) in labels_volume.data.indexed_iter() {
-        if v != labels.right && v != labels.left {
+        let slot = if v == labels.right {
+            0
+        } else if v == labels.left {
+            1
+        } else if labels.sinuses.is_some() && v == rs {
+            2
+        } else if labels.sinuses.is_some() && v == ls {
+            3
+        } else {
             continue;
-        }
+        };
         let x = g
             .index_to_world(nalgebra::Vector3::new(i as f64, j as f64, k as f64))
             .mm
             .x;
-        let acc = if v == labels.right { &mut r } else { &mut l };
-        acc.0 += x;
-        acc.1 += 1;
+        acc[slot].0 += x;
+        acc[slot].1 += 1;
     }
-    (r.1 > 0 && l.1 > 0).then(|| SideCheck {
-        right_x_mm: r.0 / r.1 as f64,
-        left_x_mm: l.0 / l.1 as f64,
+    let mean = |a: (f64, u64)| a.0 / a.1 as f64;
+    (acc[0].1 > 0 && acc[1].1 > 0).then(|| SideCheck {
+        right_x_mm: mean(acc[0]),
+        left_x_mm: mean(acc[1]),
+        sinus_x_mm: (acc[2].1 > 0 && acc[3].1 > 0).then(|| [mean(acc[2]), mean(acc[3])]),
     })
 }
 
@@ -167,9 +240,9 @@ pub fn prepare_with(
                 )
             })?;
             let mut labels = labels;
-            if let Some(c) = side_check(&lv, &labels).filter(SideCheck::swapped) {
-                warnings.push(c.message(&labels, fix_sides));
-                if fix_sides {
+            if let Some(c) = side_check(&lv, &labels).filter(SideCheck::suspicious) {
+                warnings.push(c.message(&labels, fix_sides && c.swapped()));
+                if fix_sides && c.swapped() {
                     std::mem::swap(&mut labels.right, &mut labels.left);
                 }
             }

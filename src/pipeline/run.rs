@@ -120,6 +120,7 @@ pub fn input_of(study: &Study) -> anyhow::Result<Input> {
             right: labels.right,
             left: labels.left,
             nasopharynx: labels.nasopharynx,
+            sinuses: labels.sinuses,
         }),
         InputKind::Ct { hu_threshold, ams } => Input::Ct {
             hu_threshold: *hu_threshold,

@@ -82,6 +82,11 @@ pub struct LabelSpec {
     pub left: i32,
     /// Nasopharynx.
     pub nasopharynx: i32,
+    /// Right and left maxillary sinus (NasalSeg: 1, 2), when labelled: not
+    /// part of the airway, only evidence for the side check
+    /// ([`crate::pipeline::prepare::side_check`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sinuses: Option<[i32; 2]>,
 }
 
 impl Default for LabelSpec {
@@ -90,6 +95,7 @@ impl Default for LabelSpec {
             right: 3,
             left: 4,
             nasopharynx: 5,
+            sinuses: None,
         }
     }
 }

@@ -51,6 +51,15 @@ pub struct SliceParams {
     pub x_range_mm: [f64; 2],
     /// Vertical extent [min, max] of the pixel grid (z, mm).
     pub z_range_mm: [f64; 2],
+    /// Airway pieces of the stack (6-connected in 3-D, all classes together)
+    /// smaller than this (mm³ of the normalised frame) are removed, the
+    /// largest always kept. Resampling a thin oblique structure onto the
+    /// slice grid splits off slivers joined to the rest by an edge or a
+    /// corner only (NasalSeg P044: 6 pixels, one slice); the surface export
+    /// drops them as separate pieces while a marching-cubes surface of the
+    /// stack keeps them. The same size as the mask's
+    /// [`crate::prep::MaskParams::min_component_mm3`] default. 0 keeps all.
+    pub min_island_mm3: f64,
 }
 
 impl Default for SliceParams {
@@ -60,6 +69,7 @@ impl Default for SliceParams {
             pixel_mm: 0.25,
             x_range_mm: [-25.0, 25.0],
             z_range_mm: [-64.0, 48.0],
+            min_island_mm3: 20.0,
         }
     }
 }
@@ -73,6 +83,12 @@ impl SliceParams {
         }
         if !(self.pixel_mm.is_finite() && self.pixel_mm > 0.0) {
             return bad("pixel_mm", format!("{} must be > 0", self.pixel_mm));
+        }
+        if !(self.min_island_mm3.is_finite() && self.min_island_mm3 >= 0.0) {
+            return bad(
+                "min_island_mm3",
+                format!("{} must be ≥ 0", self.min_island_mm3),
+            );
         }
         for (f, r) in [
             ("x_range_mm", self.x_range_mm),
@@ -262,6 +278,10 @@ pub fn slice(
     for (iy, s) in slices.into_iter().enumerate() {
         classes.index_axis_mut(Axis(1), iy).assign(&s);
     }
+    let removed = remove_islands(&mut classes, params);
+    if removed > 0 {
+        tracing::debug!("{removed} pixels of small airway pieces removed from the stack");
+    }
     Ok(SliceStack {
         classes,
         origin_mm: [params.x_range_mm[0], y0, params.z_range_mm[0]],
@@ -269,6 +289,34 @@ pub fn slice(
         spacing_mm: params.spacing_mm,
         clipped_voxels: clipped,
     })
+}
+
+/// Removes the 6-connected airway pieces of `classes` smaller than
+/// [`SliceParams::min_island_mm3`] (the largest piece always stays);
+/// returns the number of pixels removed.
+fn remove_islands(classes: &mut Array3<u8>, params: &SliceParams) -> usize {
+    use crate::prep::components::{Connectivity, label};
+    if params.min_island_mm3 <= 0.0 {
+        return 0;
+    }
+    let comps = label(&classes.mapv(|c| c != 0), Connectivity::Six);
+    let Some(largest) = comps.largest() else {
+        return 0;
+    };
+    let voxel_mm3 = params.pixel_mm * params.pixel_mm * params.spacing_mm;
+    let small: Vec<bool> = (0..comps.sizes.len())
+        .map(|i| {
+            i as u32 + 1 != largest && comps.sizes[i] as f64 * voxel_mm3 < params.min_island_mm3
+        })
+        .collect();
+    let mut removed = 0;
+    for (c, &l) in classes.iter_mut().zip(comps.labels.iter()) {
+        if l > 0 && small[l as usize - 1] {
+            *c = 0;
+            removed += 1;
+        }
+    }
+    removed
 }
 
 /// Samples a code volume (e.g. the phantom's per-voxel passage codes) on the
@@ -455,6 +503,7 @@ mod tests {
             pixel_mm: 0.5,
             x_range_mm: [-6.0, 6.0],
             z_range_mm: [-1.0, 10.0],
+            min_island_mm3: 0.0,
         };
         let stack = slice(&mask, &a, &params).unwrap();
         let sampled = sample_codes(
@@ -478,5 +527,41 @@ mod tests {
             }
         }
         assert!(n[0] > 100 && n[1] > 100, "{n:?}");
+    }
+
+    #[test]
+    fn islands_joined_by_a_corner_only_are_removed_and_the_largest_kept() {
+        use ndarray::s;
+        // A 10 × 10 × 10 block and a 2-pixel sliver touching it at a corner.
+        let mut classes = Array3::<u8>::zeros((14, 14, 14));
+        classes.slice_mut(s![0..10, 0..10, 0..10]).fill(1);
+        classes[[10, 10, 10]] = 2;
+        classes[[11, 10, 10]] = 2;
+        let p = SliceParams {
+            pixel_mm: 1.0,
+            spacing_mm: 1.0,
+            min_island_mm3: 3.0,
+            ..Default::default()
+        };
+        let mut c = classes.clone();
+        assert_eq!(remove_islands(&mut c, &p), 2);
+        assert_eq!(c.iter().filter(|&&v| v != 0).count(), 1000);
+        // At exactly 2 mm³ the sliver is not smaller than the limit.
+        let mut c = classes.clone();
+        let p2 = SliceParams {
+            min_island_mm3: 2.0,
+            ..p.clone()
+        };
+        assert_eq!(remove_islands(&mut c, &p2), 0);
+        // 0 keeps all; a lone piece is the largest and stays.
+        let mut c = classes.clone();
+        let p0 = SliceParams {
+            min_island_mm3: 0.0,
+            ..p.clone()
+        };
+        assert_eq!(remove_islands(&mut c, &p0), 0);
+        let mut lone = Array3::<u8>::zeros((3, 3, 3));
+        lone[[1, 1, 1]] = 1;
+        assert_eq!(remove_islands(&mut lone, &p), 0);
     }
 }

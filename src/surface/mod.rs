@@ -27,7 +27,7 @@
 //!    [`SurfaceParams::max_volume_change`]. Where smoothing makes triangles
 //!    intersect ([`check`]), the vertices of those triangles and their
 //!    neighbours are returned to their unsmoothed positions (repeated until
-//!    none is left, at most 8 rounds).
+//!    none is left, at most 8 rounds, round r reverting the (r + 1)-ring).
 //! 6. **Patches**: cap triangles on the inlet plane are split by side (the
 //!    side of the stack's pixel component under them: classes 1 right,
 //!    2 left, otherwise the sign of x) into `inlet_right` and `inlet_left`;
@@ -802,20 +802,32 @@ fn build(
     let nb = smooth::neighbours(verts.len(), &faces);
     let mut reverted = vec![false; verts.len()];
     let mut hits = check::self_intersecting_faces(&verts, &faces);
-    for _ in 0..8 {
+    // Round r reverts the (r + 1)-ring around the intersecting triangles:
+    // a one-ring revert can leave an unsmoothed vertex facing a smoothed
+    // neighbour two rings out (4 triangles of the demo average at
+    // field_step 1 after 8 one-ring rounds).
+    for round in 0..8 {
         if hits.is_empty() {
             break;
         }
-        for &f in &hits {
-            for &v in &faces[f] {
-                for &w in nb[v as usize].iter().chain(std::iter::once(&v)) {
-                    verts[w as usize] = unsmoothed.vertices()[w as usize];
-                    if let Some(k) = plane_of[w as usize] {
-                        verts[w as usize][1] = planes[k];
-                    }
-                    reverted[w as usize] = true;
-                }
+        let mut ring: Vec<u32> = hits.iter().flat_map(|&f| faces[f]).collect();
+        ring.sort_unstable();
+        ring.dedup();
+        for _ in 0..=round {
+            let mut grown: Vec<u32> = ring
+                .iter()
+                .flat_map(|&v| nb[v as usize].iter().copied().chain(std::iter::once(v)))
+                .collect();
+            grown.sort_unstable();
+            grown.dedup();
+            ring = grown;
+        }
+        for &w in &ring {
+            verts[w as usize] = unsmoothed.vertices()[w as usize];
+            if let Some(k) = plane_of[w as usize] {
+                verts[w as usize][1] = planes[k];
             }
+            reverted[w as usize] = true;
         }
         hits = check::self_intersecting_faces(&verts, &faces);
     }
