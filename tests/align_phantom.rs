@@ -1,9 +1,10 @@
 //! Automatic landmarks against the synthetic cohort's ground truth (posed
 //! subjects, rotations up to 15°). Measured and printed per subject. The
 //! issue's target is AMS and choana within 2 mm and the mid-sagittal normal
-//! within 3°: choana and normal meet it; the AMS surrogate does not yet (it
-//! lands 4–6 mm anterior of the phantom's AMS, in the rising vestibule floor),
-//! so its bound here is the measured 6 mm, to catch regressions.
+//! within 3°: choana and normal meet it; the AMS surrogate (head-frame floor
+//! rule) meets it for 11 of 12 subjects, the twelfth 3.05 mm off (it slides
+//! up the rising vestibule floor), so its bounds here are the measured ones,
+//! to catch regressions.
 
 use nalgebra::Vector3;
 use rayon::prelude::*;

@@ -305,3 +305,37 @@ fn all_27_nasalseg_cases_have_cavities_and_sinuses_on_their_sides() {
     let c = rhinomorph::pipeline::prepare::side_check(&swap_sides(&v), &spec).unwrap();
     assert_eq!(c.verdict(), SideVerdict::CavitiesSwapped, "{c:?}");
 }
+
+#[test]
+fn landmarks_command_warns_of_swapped_sides_and_fix_sides_undoes_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = phantom(dir.path(), 1);
+    let good = data.join("S001_seg.nrrd");
+    let bad = data.join("S001_swapped.nrrd");
+    rhinomorph::io::write_volume(&bad, &AnyVolume::I32(swap_sides(&labels(&good)))).unwrap();
+    let landmarks = |input: &Path, extra: &[&str]| {
+        let o = common::bin()
+            .arg("landmarks")
+            .arg(input)
+            .arg("--json")
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        (
+            String::from_utf8_lossy(&o.stdout).to_string(),
+            String::from_utf8_lossy(&o.stderr).to_string(),
+        )
+    };
+    let (want, quiet) = landmarks(&good, &[]);
+    assert!(!quiet.contains("swapped"), "{quiet}");
+    let (_, warned) = landmarks(&bad, &[]);
+    assert!(
+        warned.contains("S001_swapped.nrrd") && warned.contains("look swapped"),
+        "{warned}"
+    );
+    // With --fix-sides the swapped file gives the landmarks of the good one.
+    let (fixed, err) = landmarks(&bad, &["--fix-sides"]);
+    assert!(err.contains("Swapped back (--fix-sides)"), "{err}");
+    assert_eq!(fixed, want);
+}

@@ -31,9 +31,15 @@ pub struct InputArgs {
     /// What the input holds.
     #[arg(long, value_enum, default_value = "labels")]
     pub kind: InputKind,
-    /// Label values of the right cavity, left cavity and nasopharynx.
-    #[arg(long, default_value = "3,4,5", value_name = "R,L,NP")]
+    /// Label values of the right cavity, left cavity and nasopharynx, and
+    /// optionally the right and left maxillary sinus (`3,4,5,1,2` for
+    /// NasalSeg), used only as evidence for the side check.
+    #[arg(long, default_value = "3,4,5", value_name = "R,L,NP[,RS,LS]")]
     pub labels: String,
+    /// Swap the right and left cavity labels when the anatomy says they are
+    /// swapped (the side check's warning says why); without it only warn.
+    #[arg(long)]
+    pub fix_sides: bool,
     /// Air threshold in HU (CT input).
     #[arg(long, default_value_t = -400.0, allow_negative_numbers = true)]
     pub threshold: f64,
@@ -204,6 +210,17 @@ impl InputArgs {
                         vol.scalar_type().nrrd_name()
                     )
                 })?;
+                let mut params = params;
+                let check = crate::pipeline::prepare::side_check(&labels, &params.labels)
+                    .filter(crate::pipeline::prepare::SideCheck::suspicious);
+                if let Some(c) = check {
+                    let fix = self.fix_sides && c.swapped();
+                    tracing::warn!("{}: {}", ctx(&self.input), c.message(&params.labels, fix));
+                    if fix {
+                        let l = &mut params.labels;
+                        std::mem::swap(&mut l.right, &mut l.left);
+                    }
+                }
                 Ok(Loaded {
                     mask: mask::from_labels(&labels, &params).with_context(|| ctx(&self.input))?,
                     ct: None,
