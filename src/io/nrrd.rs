@@ -392,7 +392,17 @@ impl Header {
                 for (i, &a) in axes.iter().enumerate() {
                     dirs[i][i] = if sp[a].is_nan() { 1.0 } else { sp[a] };
                 }
-                (dirs, self.origin.clone().unwrap_or_else(|| vec![0.0; sdim]))
+                let origin = self.origin.clone().unwrap_or_else(|| vec![0.0; sdim]);
+                if origin.len() != sdim {
+                    return Err(field(
+                        "space origin",
+                        format!(
+                            "must have {sdim} components (one per spatial axis), has {}",
+                            origin.len()
+                        ),
+                    ));
+                }
+                (dirs, origin)
             }
         };
         if dirs
