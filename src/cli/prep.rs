@@ -211,16 +211,12 @@ impl InputArgs {
                     )
                 })?;
                 let mut params = params;
-                let check = crate::pipeline::prepare::side_check(&labels, &params.labels)
-                    .filter(crate::pipeline::prepare::SideCheck::suspicious);
-                if let Some(c) = check {
-                    let fix = self.fix_sides && c.swapped();
-                    tracing::warn!("{}: {}", ctx(&self.input), c.message(&params.labels, fix));
-                    if fix {
-                        let l = &mut params.labels;
-                        std::mem::swap(&mut l.right, &mut l.left);
-                    }
+                let (resolved, warning) =
+                    crate::pipeline::prepare::resolve_sides(&labels, params.labels, self.fix_sides);
+                if let Some(w) = warning {
+                    tracing::warn!("{}: {w}", ctx(&self.input));
                 }
+                params.labels = resolved;
                 Ok(Loaded {
                     mask: mask::from_labels(&labels, &params).with_context(|| ctx(&self.input))?,
                     ct: None,

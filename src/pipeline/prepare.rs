@@ -184,6 +184,25 @@ pub fn side_check(labels_volume: &Volume<i32>, labels: &LabelSpec) -> Option<Sid
     })
 }
 
+/// The labels to read `labels_volume` with: [`side_check`]'s warning when
+/// anything looks wrong, and with `fix_sides` the cavity labels swapped when
+/// the check says they are ([`SideCheck::swapped`]).
+pub fn resolve_sides(
+    labels_volume: &Volume<i32>,
+    mut labels: LabelSpec,
+    fix_sides: bool,
+) -> (LabelSpec, Option<String>) {
+    let Some(c) = side_check(labels_volume, &labels).filter(SideCheck::suspicious) else {
+        return (labels, None);
+    };
+    let fix = fix_sides && c.swapped();
+    let warning = c.message(&labels, fix);
+    if fix {
+        std::mem::swap(&mut labels.right, &mut labels.left);
+    }
+    (labels, Some(warning))
+}
+
 /// Runs the per-subject stages on one input file and caches its stack
 /// under `cache_dir/<id>.nrrd`. With `truth_passages` (a per-voxel passage
 /// code volume on the input's grid, as the synthetic cohort writes), the
@@ -239,13 +258,8 @@ pub fn prepare_with(
                     vol.scalar_type().nrrd_name()
                 )
             })?;
-            let mut labels = labels;
-            if let Some(c) = side_check(&lv, &labels).filter(SideCheck::suspicious) {
-                warnings.push(c.message(&labels, fix_sides && c.swapped()));
-                if fix_sides && c.swapped() {
-                    std::mem::swap(&mut labels.right, &mut labels.left);
-                }
-            }
+            let (labels, warning) = resolve_sides(&lv, labels, fix_sides);
+            warnings.extend(warning);
             let p = MaskParams {
                 labels,
                 ..Default::default()
