@@ -254,94 +254,283 @@ fn shared_vertex_intersect(a: &[u32; 3], ta: [V3; 3], b: &[u32; 3], tb: [V3; 3])
 
 /// Indices of the faces that intersect another face: pairs sharing no
 /// vertex by the full test, pairs sharing one vertex by the opposite-edge
-/// test; pairs sharing an edge are not tested.
+/// test, pairs sharing an edge by the fold test. Ascending.
 pub fn self_intersecting_faces(vertices: &[[f64; 3]], faces: &[[u32; 3]]) -> Vec<usize> {
-    if faces.is_empty() {
+    let all: Vec<usize> = (0..faces.len()).collect();
+    self_intersecting_faces_touching(vertices, faces, &all)
+}
+
+/// The faces of [`self_intersecting_faces`] that lie in a pair with at
+/// least one face of `candidates`, each pair tested from both sides as
+/// there. When only the candidates moved since a check that found nothing
+/// else, this is that check's result at a fraction of the cost (the
+/// revert rounds of [`super::surface_from_stack`]). Ascending.
+pub fn self_intersecting_faces_touching(
+    vertices: &[[f64; 3]],
+    faces: &[[u32; 3]],
+    candidates: &[usize],
+) -> Vec<usize> {
+    if faces.is_empty() || candidates.is_empty() {
         return Vec::new();
     }
-    let mut edge_sum = 0.0;
-    for t in faces {
-        for k in 0..3 {
-            let d = sub(vertices[t[k] as usize], vertices[t[(k + 1) % 3] as usize]);
-            edge_sum += dot(d, d).sqrt();
-        }
+    let grid = FaceGrid::new(vertices, faces);
+    let mut is_candidate = vec![false; faces.len()];
+    for &f in candidates {
+        is_candidate[f] = true;
     }
-    let cell = (2.0 * edge_sum / (3 * faces.len()) as f64).max(1e-9);
-    let bbox = |t: &[u32; 3]| {
-        let p = t.map(|i| vertices[i as usize]);
-        let lo = [0, 1, 2].map(|a| p[0][a].min(p[1][a]).min(p[2][a]));
-        let hi = [0, 1, 2].map(|a| p[0][a].max(p[1][a]).max(p[2][a]));
-        (lo, hi)
-    };
-    let key = |c: [i64; 3]| c;
-    let mut grid: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
-    for (f, t) in faces.iter().enumerate() {
-        let (lo, hi) = bbox(t);
-        let a = lo.map(|x| (x / cell).floor() as i64);
-        let b = hi.map(|x| (x / cell).floor() as i64);
-        for i in a[0]..=b[0] {
-            for j in a[1]..=b[1] {
-                for k in a[2]..=b[2] {
-                    grid.entry(key([i, j, k])).or_default().push(f as u32);
-                }
-            }
-        }
-    }
-    let hits: Vec<usize> = (0..faces.len())
-        .into_par_iter()
-        .filter(|&f| {
+    let per_candidate: Vec<(bool, Vec<u32>)> = candidates
+        .par_iter()
+        .map(|&f| {
             let t = faces[f];
-            let (lo, hi) = bbox(&t);
-            let a = lo.map(|x| (x / cell).floor() as i64);
-            let b = hi.map(|x| (x / cell).floor() as i64);
             let tri = t.map(|i| vertices[i as usize]);
-            let mut seen: Vec<u32> = Vec::new();
+            let (lo, hi) = grid.boxes[f];
+            let (a, b) = (grid.cell_of(lo), grid.cell_of(hi));
+            let mut hit = false;
+            let mut others = Vec::new();
             for i in a[0]..=b[0] {
                 for j in a[1]..=b[1] {
                     for k in a[2]..=b[2] {
-                        let Some(list) = grid.get(&[i, j, k]) else {
-                            continue;
-                        };
-                        for &g in list {
-                            if g as usize == f || seen.contains(&g) {
+                        for &g in grid.cell([i, j, k]) {
+                            let g = g as usize;
+                            if g == f || (hit && is_candidate[g]) {
                                 continue;
                             }
-                            seen.push(g);
-                            let u = faces[g as usize];
+                            let (lo2, hi2) = grid.boxes[g];
+                            if (0..3).any(|x| lo2[x] > hi[x] || hi2[x] < lo[x]) {
+                                continue;
+                            }
+                            // Each pair once: in the cell holding the low
+                            // corner of the two boxes' overlap.
+                            let corner = [0, 1, 2].map(|x| lo[x].max(lo2[x]));
+                            if grid.cell_of(corner) != [i, j, k] {
+                                continue;
+                            }
+                            let u = faces[g];
                             let shared = u.iter().filter(|x| t.contains(x)).count();
                             if shared == 3 {
                                 continue;
                             }
-                            let (lo2, hi2) = bbox(&u);
-                            if (0..3).any(|a| lo2[a] > hi[a] || hi2[a] < lo[a]) {
-                                continue;
-                            }
                             let tri2 = u.map(|i| vertices[i as usize]);
-                            if shared == 2 {
-                                if folded_onto(&t, tri, &u, tri2) {
-                                    return true;
-                                }
-                            } else if shared == 1 {
-                                if shared_vertex_intersect(&t, tri, &u, tri2) {
-                                    return true;
-                                }
-                            } else if triangles_intersect(tri, tri2) {
-                                return true;
+                            if !hit && pair_intersects(&t, tri, &u, tri2, shared) {
+                                hit = true;
+                            }
+                            if !is_candidate[g] && pair_intersects(&u, tri2, &t, tri, shared) {
+                                others.push(g as u32);
                             }
                         }
                     }
                 }
             }
-            false
+            (hit, others)
         })
         .collect();
-    hits
+    let mut hits = vec![false; faces.len()];
+    for (&f, (hit, others)) in candidates.iter().zip(&per_candidate) {
+        hits[f] |= *hit;
+        for &g in others {
+            hits[g as usize] = true;
+        }
+    }
+    (0..faces.len()).filter(|&f| hits[f]).collect()
+}
+
+/// Whether triangle `t` (`tri`) meets `u` (`tri2`) beyond what they share
+/// (`shared` vertices), seen from `t` (the tests are not exactly symmetric
+/// in rounding).
+fn pair_intersects(t: &[u32; 3], tri: [V3; 3], u: &[u32; 3], tri2: [V3; 3], shared: usize) -> bool {
+    match shared {
+        2 => folded_onto(t, tri, u, tri2),
+        1 => shared_vertex_intersect(t, tri, u, tri2),
+        _ => triangles_intersect(tri, tri2),
+    }
+}
+
+/// A uniform grid over the faces' bounding boxes, cell ≈ twice the mean
+/// edge length, stored flat (CSR): the faces of cell `c` are
+/// `items[start[c]..start[c + 1]]`.
+struct FaceGrid {
+    boxes: Vec<(V3, V3)>,
+    origin: V3,
+    cell: f64,
+    dims: [usize; 3],
+    start: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl FaceGrid {
+    /// Cells at most this many per face (a larger cell beyond it).
+    const MAX_CELLS_PER_FACE: f64 = 4.0;
+
+    fn new(vertices: &[[f64; 3]], faces: &[[u32; 3]]) -> Self {
+        let boxes: Vec<(V3, V3)> = faces
+            .iter()
+            .map(|t| {
+                let p = t.map(|i| vertices[i as usize]);
+                let lo = [0, 1, 2].map(|a| p[0][a].min(p[1][a]).min(p[2][a]));
+                let hi = [0, 1, 2].map(|a| p[0][a].max(p[1][a]).max(p[2][a]));
+                (lo, hi)
+            })
+            .collect();
+        let mut edge_sum = 0.0;
+        for t in faces {
+            for k in 0..3 {
+                let d = sub(vertices[t[k] as usize], vertices[t[(k + 1) % 3] as usize]);
+                edge_sum += dot(d, d).sqrt();
+            }
+        }
+        let mut origin = [f64::INFINITY; 3];
+        let mut top = [f64::NEG_INFINITY; 3];
+        for (lo, hi) in &boxes {
+            for a in 0..3 {
+                origin[a] = origin[a].min(lo[a]);
+                top[a] = top[a].max(hi[a]);
+            }
+        }
+        let extent = [0, 1, 2].map(|a| (top[a] - origin[a]).max(0.0));
+        let mut cell = (2.0 * edge_sum / (3 * faces.len()) as f64).max(1e-9);
+        let count = |c: f64| extent.map(|e| (e / c).floor() + 1.0);
+        let n = count(cell);
+        let cells = n[0] * n[1] * n[2];
+        let budget = Self::MAX_CELLS_PER_FACE * faces.len() as f64 + 64.0;
+        if cells.is_nan() || cells > budget {
+            cell *= (cells / budget).cbrt() * 1.01;
+        }
+        let n = count(cell);
+        let dims = n.map(|x| (x as usize).max(1));
+        let mut grid = FaceGrid {
+            boxes,
+            origin,
+            cell,
+            dims,
+            start: Vec::new(),
+            items: Vec::new(),
+        };
+        let total = dims[0] * dims[1] * dims[2];
+        let mut count_in = vec![0u32; total + 1];
+        for (lo, hi) in &grid.boxes {
+            grid.for_cells(*lo, *hi, |c| count_in[c + 1] += 1);
+        }
+        for c in 0..total {
+            count_in[c + 1] += count_in[c];
+        }
+        let mut fill = count_in.clone();
+        let mut items = vec![0u32; count_in[total] as usize];
+        for (f, (lo, hi)) in grid.boxes.iter().enumerate() {
+            grid.for_cells(*lo, *hi, |c| {
+                items[fill[c] as usize] = f as u32;
+                fill[c] += 1;
+            });
+        }
+        grid.start = count_in;
+        grid.items = items;
+        grid
+    }
+
+    /// The cell holding point `p` (clamped to the grid).
+    fn cell_of(&self, p: V3) -> [usize; 3] {
+        [0, 1, 2].map(|a| {
+            let x = ((p[a] - self.origin[a]) / self.cell).floor();
+            if x <= 0.0 {
+                0
+            } else {
+                (x as usize).min(self.dims[a] - 1)
+            }
+        })
+    }
+
+    fn flat(&self, c: [usize; 3]) -> usize {
+        (c[0] * self.dims[1] + c[1]) * self.dims[2] + c[2]
+    }
+
+    fn for_cells(&self, lo: V3, hi: V3, mut visit: impl FnMut(usize)) {
+        let (a, b) = (self.cell_of(lo), self.cell_of(hi));
+        for i in a[0]..=b[0] {
+            for j in a[1]..=b[1] {
+                for k in a[2]..=b[2] {
+                    visit(self.flat([i, j, k]));
+                }
+            }
+        }
+    }
+
+    fn cell(&self, c: [usize; 3]) -> &[u32] {
+        let f = self.flat(c);
+        &self.items[self.start[f] as usize..self.start[f + 1] as usize]
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::mesh::tests::cuboid;
+
+    /// Two `n × n` height-field sheets, z = h(x, y) and z = gap + h'(x, y),
+    /// with deterministic bumps; faces of the second sheet come second.
+    fn two_sheets(n: usize, gap: f64) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+        let mut v = Vec::new();
+        let mut f = Vec::new();
+        for sheet in 0..2 {
+            let base = v.len() as u32;
+            for i in 0..n {
+                for j in 0..n {
+                    let (x, y) = (i as f64, j as f64);
+                    let h = 0.3 * ((1.7 * x + 0.3 * sheet as f64).sin() * (1.1 * y).cos());
+                    v.push([x, y, sheet as f64 * gap + h]);
+                }
+            }
+            let id = |i: usize, j: usize| base + (i * n + j) as u32;
+            for i in 0..n - 1 {
+                for j in 0..n - 1 {
+                    f.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+                    f.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+                }
+            }
+        }
+        (v, f)
+    }
+
+    /// All pairs, from both sides: the definition the grid must reproduce.
+    fn brute_force(v: &[[f64; 3]], f: &[[u32; 3]]) -> Vec<usize> {
+        (0..f.len())
+            .filter(|&a| {
+                let ta = f[a].map(|i| v[i as usize]);
+                (0..f.len()).any(|b| {
+                    let shared = f[b].iter().filter(|x| f[a].contains(x)).count();
+                    let tb = f[b].map(|i| v[i as usize]);
+                    b != a && shared < 3 && pair_intersects(&f[a], ta, &f[b], tb, shared)
+                })
+            })
+            .collect()
+    }
+
+    #[test]
+    fn grid_check_equals_all_pairs_and_the_touching_check_after_a_move() {
+        let (mut v, f) = two_sheets(14, 1.5);
+        assert!(self_intersecting_faces(&v, &f).is_empty());
+        assert!(brute_force(&v, &f).is_empty());
+        // Push a patch of the upper sheet through the lower one.
+        let n = 14;
+        let mut moved = vec![false; v.len()];
+        for i in 4..8 {
+            for j in 5..9 {
+                let w = n * n + i * n + j;
+                v[w][2] -= 2.2 + 0.1 * (i + j) as f64;
+                moved[w] = true;
+            }
+        }
+        let full = self_intersecting_faces(&v, &f);
+        assert!(full.len() > 20, "{} faces", full.len());
+        assert!(full.iter().any(|&x| x < f.len() / 2) && full.iter().any(|&x| x >= f.len() / 2));
+        assert_eq!(full, brute_force(&v, &f));
+        let candidates: Vec<usize> = (0..f.len())
+            .filter(|&t| f[t].iter().any(|&w| moved[w as usize]))
+            .collect();
+        assert_eq!(self_intersecting_faces_touching(&v, &f, &candidates), full);
+        // A degenerate extent (all faces in one plane) still builds a grid.
+        let flat: Vec<[f64; 3]> = v.iter().map(|p| [p[0], p[1], 0.0]).collect();
+        let lower = &f[..f.len() / 2];
+        assert!(self_intersecting_faces(&flat, lower).is_empty());
+    }
 
     #[test]
     fn intersection_test_on_known_pairs() {

@@ -3,7 +3,7 @@
 //! simplification using quadric error metrics", SIGGRAPH 1997).
 //!
 //! Every vertex carries the sum of the area-weighted plane quadrics of its
-//! triangles; the edge of least error is collapsed first (a binary heap with
+//! triangles; the edge of least error is collapsed first (a 4-ary heap with
 //! lazy invalidation by per-vertex version stamps), the kept vertex placed
 //! at the quadric's minimiser when that is allowed, otherwise at an end.
 //!
@@ -40,7 +40,6 @@
 use super::check;
 use serde::Serialize;
 use std::cmp::Ordering;
-use std::collections::BinaryHeap;
 
 /// Weight of a rim edge's boundary quadric relative to the face quadrics.
 pub const BOUNDARY_WEIGHT: f64 = 10.0;
@@ -215,6 +214,73 @@ impl Ord for Candidate {
             .total_cmp(&self.cost)
             .then_with(|| o.a.cmp(&self.a))
             .then_with(|| o.b.cmp(&self.b))
+    }
+}
+
+/// A max-heap with four children per node: half the depth of a binary
+/// heap, and a node's children share a cache line or two, which matters
+/// for the millions of candidates of a full-resolution surface (the binary
+/// heap's `pop` was a quarter of the export's time). Pops in the same
+/// order as `std::collections::BinaryHeap` for a total order.
+struct QuadHeap<T> {
+    items: Vec<T>,
+}
+
+impl<T: Ord> QuadHeap<T> {
+    /// A heap of `items` (bottom-up heapify, linear time).
+    fn from_vec(items: Vec<T>) -> Self {
+        let mut h = Self { items };
+        let n = h.items.len();
+        if n > 1 {
+            for i in (0..=(n - 2) / 4).rev() {
+                h.sift_down(i);
+            }
+        }
+        h
+    }
+
+    fn push(&mut self, item: T) {
+        self.items.push(item);
+        let mut i = self.items.len() - 1;
+        while i > 0 {
+            let parent = (i - 1) / 4;
+            if self.items[i] <= self.items[parent] {
+                break;
+            }
+            self.items.swap(i, parent);
+            i = parent;
+        }
+    }
+
+    fn pop(&mut self) -> Option<T> {
+        let last = self.items.pop()?;
+        if self.items.is_empty() {
+            return Some(last);
+        }
+        let top = std::mem::replace(&mut self.items[0], last);
+        self.sift_down(0);
+        Some(top)
+    }
+
+    fn sift_down(&mut self, mut i: usize) {
+        let n = self.items.len();
+        loop {
+            let first = 4 * i + 1;
+            if first >= n {
+                return;
+            }
+            let mut best = first;
+            for c in first + 1..(first + 4).min(n) {
+                if self.items[c] > self.items[best] {
+                    best = c;
+                }
+            }
+            if self.items[best] <= self.items[i] {
+                return;
+            }
+            self.items.swap(i, best);
+            i = best;
+        }
     }
 }
 
@@ -457,7 +523,7 @@ impl State<'_> {
         self.parent[r] = p.keep;
     }
 
-    fn push_edges(&self, v: u32, heap: &mut BinaryHeap<Candidate>) {
+    fn push_edges(&self, v: u32, heap: &mut QuadHeap<Candidate>) {
         for w in self.neighbours(v, None) {
             let (a, b) = (v.min(w), v.max(w));
             if let Some(p) = self.plan(a, b) {
@@ -564,14 +630,14 @@ fn run(
         yhi,
         inset: 1e-6 * (yhi - ylo).abs().max(1.0),
     };
-    let mut heap = BinaryHeap::new();
+    let mut initial = Vec::with_capacity(faces.len() * 3 / 2);
     for t in faces {
         for e in 0..3 {
             let (a, b) = (t[e], t[(e + 1) % 3]);
             if a < b
                 && let Some(p) = st.plan(a, b)
             {
-                heap.push(Candidate {
+                initial.push(Candidate {
                     cost: p.cost,
                     a,
                     b,
@@ -581,6 +647,7 @@ fn run(
             }
         }
     }
+    let mut heap = QuadHeap::from_vec(initial);
     let mut alive = faces.len();
     while alive > target {
         let Some(c) = heap.pop() else { break };
@@ -729,6 +796,33 @@ pub fn decimate(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn quad_heap_pops_in_the_order_of_the_binary_heap() {
+        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x % 1000
+        };
+        let start: Vec<u64> = (0..777).map(|_| next()).collect();
+        let mut q = QuadHeap::from_vec(start.clone());
+        let mut b = std::collections::BinaryHeap::from(start);
+        for round in 0..3000 {
+            if round % 3 == 0 {
+                let v = next();
+                q.push(v);
+                b.push(v);
+            } else {
+                assert_eq!(q.pop(), b.pop());
+            }
+        }
+        while let Some(v) = b.pop() {
+            assert_eq!(q.pop(), Some(v));
+        }
+        assert_eq!(q.pop(), None);
+    }
     use crate::surface::marching::iso_surface;
     use crate::volume::Geometry;
     use ndarray::Array3;

@@ -822,14 +822,21 @@ fn build(
             grown.dedup();
             ring = grown;
         }
+        let mut moved = vec![false; verts.len()];
         for &w in &ring {
             verts[w as usize] = unsmoothed.vertices()[w as usize];
             if let Some(k) = plane_of[w as usize] {
                 verts[w as usize][1] = planes[k];
             }
             reverted[w as usize] = true;
+            moved[w as usize] = true;
         }
-        hits = check::self_intersecting_faces(&verts, &faces);
+        // Only pairs with a moved triangle can have changed: every other
+        // pair was tested clean above (all hit triangles moved).
+        let candidates: Vec<usize> = (0..faces.len())
+            .filter(|&f| faces[f].iter().any(|&v| moved[v as usize]))
+            .collect();
+        hits = check::self_intersecting_faces_touching(&verts, &faces, &candidates);
     }
     let mesh = TriMesh::new(verts, faces)?;
     // TriMesh::new keeps the order of used, distinct vertices: smoothing
