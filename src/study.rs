@@ -768,6 +768,12 @@ impl Study {
                     format!("subject id `{id}` is used twice (first on line {line})"),
                 ));
             }
+            if let Some(k) = s.covariates.keys().find(|k| is_reserved_column(k)) {
+                return Err(cx.err(
+                    ispan,
+                    format!("subject `{id}`: {}", reserved_column_message(k)),
+                ));
+            }
             id_spans.push(ispan);
             subjects.push(Subject {
                 id,
@@ -892,6 +898,28 @@ pub struct QuickStudy<'a> {
     pub seed: u64,
 }
 
+/// Columns of `tables/subjects.csv` that a run fills itself: a covariate
+/// of the same name would give the table two columns of that name.
+pub const RESERVED_COLUMNS: [&str; 5] = [
+    "subject",
+    "status",
+    "reason",
+    "ams_choana_mm",
+    "scale_factor",
+];
+
+fn is_reserved_column(name: &str) -> bool {
+    RESERVED_COLUMNS.contains(&name)
+}
+
+fn reserved_column_message(name: &str) -> String {
+    format!(
+        "covariate `{name}` has the name of a column a run writes itself \
+         (`tables/subjects.csv`: {}); rename it",
+        RESERVED_COLUMNS.join(", ")
+    )
+}
+
 /// Reads a groups CSV: a `subject` column and one column per covariate
 /// (numbers where every cell parses as one, empty cells = missing).
 pub fn read_groups_csv(
@@ -912,6 +940,14 @@ pub fn read_groups_csv(
             headers.iter().collect::<Vec<_>>().join(",")
         ))
     })?;
+    if let Some(h) = headers
+        .iter()
+        .enumerate()
+        .find(|&(k, h)| k != si && is_reserved_column(h))
+        .map(|(_, h)| h)
+    {
+        return Err(fe(format!("column `{h}`: {}", reserved_column_message(h))));
+    }
     let mut out: BTreeMap<String, BTreeMap<String, Covariate>> = BTreeMap::new();
     for rec in rdr.records() {
         let rec = rec.map_err(|e| fe(format!("CSV: {e}")))?;

@@ -359,3 +359,22 @@ fn quick_form_from_a_glob() {
     assert!(e.contains("no `subject` column"), "{e}");
     let _ = Path::new("");
 }
+
+#[test]
+fn a_covariate_named_like_a_subjects_csv_column_is_refused() {
+    // In the study file.
+    expect_err(
+        &format!("{MINI}covariates = {{ ams_choana_mm = 55.0 }}\n"),
+        &["subject `P001`", "covariate `ams_choana_mm`", "rename it"],
+    );
+    // In a groups CSV.
+    let fx = Fixture::new();
+    std::fs::write(fx.path("g.csv"), "subject,status\nP001,patient\n").unwrap();
+    let (_, r) = fx.study("s.toml", &format!("groups = \"g.csv\"\n{MINI}"));
+    let e = r.expect_err("should fail");
+    assert!(e.contains("g.csv"), "names the CSV: {e}");
+    assert!(
+        e.contains("column `status`") && e.contains("rename it"),
+        "{e}"
+    );
+}
