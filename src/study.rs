@@ -588,6 +588,19 @@ impl Study {
     /// resolved against `base`.
     pub fn from_toml(text: &str, path: &Path, base: &Path) -> Result<Self, StudyError> {
         let cx = Ctx { path, text };
+        if let Ok(table) = toml::from_str::<toml::Table>(text)
+            && table.contains_key("generator")
+        {
+            let at = text.find("[generator]").unwrap_or(0);
+            return Err(cx.err(
+                at..at + "[generator]".len(),
+                "`[generator]` (a synthetic cohort made on the fly) is read only by \
+                 `rhinomorph demo`, which embeds analyses/demo.toml; for `run`, `export` \
+                 and the other study commands write the cohort with `rhinomorph phantom \
+                 --out DIR --groups SPEC` and run `rhinomorph run --inputs 'DIR/*_seg.nrrd' \
+                 --kind labels --groups DIR/groups.csv`, or list the files as [[subjects]]",
+            ));
+        }
         let doc: StudyToml = toml::from_str(text).map_err(|e| {
             let msg = e.message().trim().to_string();
             match e.span() {

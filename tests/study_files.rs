@@ -378,3 +378,15 @@ fn a_covariate_named_like_a_subjects_csv_column_is_refused() {
         "{e}"
     );
 }
+
+#[test]
+fn the_demo_study_file_explains_that_only_demo_reads_a_generator() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let p = root.join("analyses/demo.toml");
+    let e = Study::from_file(&p).unwrap_err().to_string();
+    assert!(e.contains("demo.toml") && e.contains("line 13"), "{e}");
+    assert!(
+        e.contains("rhinomorph demo") && e.contains("rhinomorph phantom"),
+        "{e}"
+    );
+}
