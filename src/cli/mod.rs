@@ -8,6 +8,7 @@ pub mod export;
 pub mod fix_headers;
 pub mod inspect;
 pub mod landmark_file;
+pub mod mapreduce;
 pub mod phantom;
 pub mod prep;
 pub mod run;
@@ -77,6 +78,14 @@ pub enum Command {
     /// shape) for every subject, with a cache under OUT/cache, and write
     /// the report layout (tables, figures, meshes, stacks, run.json).
     Run(run::RunArgs),
+    /// One per-subject stage of a study for one subject (`map prepare
+    /// --subject ID STUDY.toml`), into the cache of `run` (OUT/cache), for a
+    /// workflow engine; `map --list-subjects STUDY.toml` prints the ids.
+    Map(mapreduce::MapArgs),
+    /// One population stage of a study (average, csa, export, shape) from
+    /// the cached maps, or `report`: the output folder of `run`. Fails,
+    /// naming the map or reduce to run, when its inputs are not cached.
+    Reduce(mapreduce::ReduceArgs),
     /// Run the whole study on the built-in synthetic cohort (no input files
     /// needed) and write the report to reports/demo/.
     Demo(demo::DemoArgs),
@@ -116,6 +125,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Inspect(a) => inspect::run(&cli.global, a),
         Command::Run(a) => run::run(&cli.global, a),
+        Command::Map(a) => mapreduce::run_map(&cli.global, a),
+        Command::Reduce(a) => mapreduce::run_reduce(&cli.global, a),
         Command::Demo(a) => demo::run(&cli.global, a),
         Command::Mask(a) => prep::run_mask(&cli.global, a),
         Command::Landmarks(a) => prep::run_landmarks(&cli.global, a),

@@ -63,23 +63,30 @@ pub fn run(global: &GlobalArgs, args: RunArgs) -> anyhow::Result<()> {
         extra_params: serde_json::Value::Null,
     };
     let quiet = global.quiet;
-    let go = || {
+    in_pool(args.threads, || {
         run_study(&study, &opts, &|line| {
             if !quiet {
                 eprintln!("{line}");
             }
         })
-    };
-    match args.threads {
-        Some(n) => rayon::ThreadPoolBuilder::new()
-            .num_threads(n.max(1))
-            .build()
-            .context("starting the worker threads")?
-            .install(go)?,
-        None => go()?,
-    };
+    })?;
     if !quiet {
         eprintln!("wrote {}", out.display());
     }
     Ok(())
+}
+
+/// Runs `go` on `threads` worker threads (default: rayon's, one per core).
+pub fn in_pool<T: Send>(
+    threads: Option<usize>,
+    go: impl FnOnce() -> anyhow::Result<T> + Send,
+) -> anyhow::Result<T> {
+    match threads {
+        Some(n) => rayon::ThreadPoolBuilder::new()
+            .num_threads(n.max(1))
+            .build()
+            .context("starting the worker threads")?
+            .install(go),
+        None => go(),
+    }
 }

@@ -151,9 +151,8 @@ impl Cache {
     /// The cache under `root` (usually `DIR/cache`); removes the temporary
     /// folders a killed run may have left.
     pub fn open(root: impl Into<PathBuf>) -> anyhow::Result<Self> {
-        let root = root.into();
-        std::fs::create_dir_all(&root).with_context(|| format!("creating {}", root.display()))?;
-        if let Ok(stages) = std::fs::read_dir(&root) {
+        let cache = Self::open_shared(root)?;
+        if let Ok(stages) = std::fs::read_dir(&cache.root) {
             for s in stages.flatten() {
                 let Ok(entries) = std::fs::read_dir(s.path()) else {
                     continue;
@@ -165,7 +164,23 @@ impl Cache {
                 }
             }
         }
+        Ok(cache)
+    }
+
+    /// The cache under `root` without [`Cache::open`]'s clean-up, for
+    /// `rhinomorph map` and `reduce`: several of them may work in one cache
+    /// at the same time (a workflow engine runs the maps in parallel), and
+    /// another process's temporary folder is not a killed run's. The next
+    /// `rhinomorph run` removes what a killed map or reduce left.
+    pub fn open_shared(root: impl Into<PathBuf>) -> anyhow::Result<Self> {
+        let root = root.into();
+        std::fs::create_dir_all(&root).with_context(|| format!("creating {}", root.display()))?;
         Ok(Self { root })
+    }
+
+    /// The cache's folder.
+    pub fn root(&self) -> &Path {
+        &self.root
     }
 
     /// The folder of an entry.

@@ -31,7 +31,7 @@ use super::prepare::{Input, Prepared, prepare_with, read_stack_scaled};
 use crate::io::ReadLimits;
 use crate::prep::mask::LabelSpec;
 use crate::report::table::{Table, Values};
-use crate::runlog::{RunRecord, StageRecord, SubjectStatus, hash_file};
+use crate::runlog::{InputHash, RunRecord, StageRecord, SubjectStatus, hash_file};
 use crate::study::{Covariate, InputKind, Study};
 use anyhow::{Context, bail};
 use rayon::prelude::*;
@@ -113,6 +113,131 @@ struct StageInfo {
 
 const STAGE_INFO: &str = "stage.json";
 
+/// A stage of a study, in the order `run` runs them; [`Stage::Report`] is
+/// the end of `run` (the output folder, `run.json`, `index.html`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    /// Per subject: mask → landmarks → alignment → stack → skeletons.
+    Prepare,
+    /// The template, registrations, median mask and overlap.
+    Average,
+    /// Cross-sectional areas of the subjects and the average.
+    Csa,
+    /// The CFD surface of the average.
+    Export,
+    /// Shape statistics.
+    Shape,
+    /// The output folder of `run` from the cached stages.
+    Report,
+}
+
+impl Stage {
+    /// The stages `rhinomorph reduce` runs, in order.
+    pub const REDUCE: [Stage; 5] = [
+        Stage::Average,
+        Stage::Csa,
+        Stage::Export,
+        Stage::Shape,
+        Stage::Report,
+    ];
+
+    /// Its name on the command line and in the cache (`cache/<name>/`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Prepare => "prepare",
+            Stage::Average => "average",
+            Stage::Csa => "csa",
+            Stage::Export => "export",
+            Stage::Shape => "shape",
+            Stage::Report => "report",
+        }
+    }
+
+    /// The stages whose cache entries it reads.
+    pub fn needs(self) -> &'static [Stage] {
+        use Stage::*;
+        match self {
+            Prepare => &[],
+            Average => &[Prepare],
+            Csa | Export => &[Prepare, Average],
+            Shape => &[Prepare, Average, Csa],
+            Report => &[Prepare, Average, Csa, Export, Shape],
+        }
+    }
+}
+
+/// A map or reduce that cannot go on.
+#[derive(Debug, thiserror::Error)]
+pub enum MapReduceError {
+    /// `map --subject ID` with an id the study does not have.
+    #[error(
+        "study `{study}` has no subject `{id}`; its {} subject ids are: {}",
+        valid.len(),
+        valid.join(", ")
+    )]
+    UnknownSubject {
+        /// Study name.
+        study: String,
+        /// The id asked for.
+        id: String,
+        /// The study's ids, in order.
+        valid: Vec<String>,
+    },
+    /// A reduce whose inputs are not in the cache (nothing was computed).
+    #[error("{message}")]
+    NotCached {
+        /// What is missing: `prepare ID` per subject, or a stage's name.
+        missing: Vec<String>,
+        /// The message, with the commands that make what is missing.
+        message: String,
+    },
+}
+
+/// What one invocation does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Target<'a> {
+    /// `run`: every stage, computing what is not cached.
+    Run,
+    /// `map prepare --subject ID`.
+    Map { subject: &'a str },
+    /// `reduce STAGE`.
+    Reduce(Stage),
+}
+
+/// How an invocation treats a stage.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Mode {
+    /// From the cache, computed on a miss.
+    Compute,
+    /// From the cache; a miss is an error.
+    Require,
+    /// Not run.
+    Skip,
+}
+
+impl Target<'_> {
+    fn mode(self, s: Stage) -> Mode {
+        match self {
+            Target::Run => Mode::Compute,
+            Target::Map { .. } if s == Stage::Prepare => Mode::Compute,
+            Target::Map { .. } => Mode::Skip,
+            Target::Reduce(t) if t == s && t != Stage::Report => Mode::Compute,
+            Target::Reduce(t) if t.needs().contains(&s) => Mode::Require,
+            Target::Reduce(_) => Mode::Skip,
+        }
+    }
+}
+
+impl std::fmt::Display for Target<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Target::Run => write!(f, "run"),
+            Target::Map { subject } => write!(f, "map prepare --subject {subject}"),
+            Target::Reduce(s) => write!(f, "reduce {}", s.name()),
+        }
+    }
+}
+
 /// The prepare stage's input kind from the study's.
 pub fn input_of(study: &Study) -> anyhow::Result<Input> {
     Ok(match &study.input {
@@ -133,18 +258,145 @@ pub fn input_of(study: &Study) -> anyhow::Result<Input> {
 /// Runs every stage of `study` into `opts.out` (see the module docs);
 /// `report` receives each stage's summary line as the stage ends.
 pub fn run(study: &Study, opts: &RunOptions, report: &dyn Fn(&str)) -> anyhow::Result<RunOutcome> {
+    execute(study, opts, Target::Run, report)
+}
+
+/// `rhinomorph map prepare --subject ID`: the per-subject stage of one
+/// subject into the cache of `opts.out` (and its stack into
+/// `stacks/subjects/`), then the marker `cache/done/prepare/ID.json`. A
+/// subject whose data fails is cached as a failure, as `run` does, and is
+/// not an error here (the marker says `failed`); an unknown id is
+/// ([`MapReduceError::UnknownSubject`]).
+pub fn map(
+    study: &Study,
+    opts: &RunOptions,
+    subject: &str,
+    report: &dyn Fn(&str),
+) -> anyhow::Result<RunOutcome> {
+    execute(study, opts, Target::Map { subject }, report)
+}
+
+/// `rhinomorph reduce STAGE`: one population stage (or, for
+/// [`Stage::Report`], the output folder of `run`) from the cache of
+/// `opts.out`. Every entry the stage reads must be in the cache already;
+/// if not, the error ([`MapReduceError::NotCached`]) names what is missing
+/// and the command that makes it. Nothing upstream is computed.
+pub fn reduce(
+    study: &Study,
+    opts: &RunOptions,
+    stage: Stage,
+    report: &dyn Fn(&str),
+) -> anyhow::Result<RunOutcome> {
+    anyhow::ensure!(
+        stage != Stage::Prepare,
+        "prepare is a per-subject stage: `rhinomorph map prepare --subject ID`"
+    );
+    execute(study, opts, Target::Reduce(stage), report)
+}
+
+/// The subject ids of a study, in study order (`map --list-subjects`).
+pub fn subject_ids(study: &Study) -> Vec<String> {
+    study.subjects.iter().map(|s| s.id.clone()).collect()
+}
+
+/// The marker a map or reduce writes when it is done (relative to the
+/// output folder): `cache/done/prepare/ID.json`, `cache/done/STAGE.json`.
+/// A workflow engine uses them as the rules' outputs; they hold the cache
+/// entries made or used, without timings, so the same study writes the
+/// same bytes.
+pub fn marker_path(stage: Stage, subject: Option<&str>) -> PathBuf {
+    let done = PathBuf::from("cache").join("done");
+    match subject {
+        Some(id) => done.join(stage.name()).join(format!("{id}.json")),
+        None => done.join(format!("{}.json", stage.name())),
+    }
+}
+
+/// `marker_path`'s content.
+#[derive(Debug, Serialize)]
+struct Marker<'a> {
+    command: String,
+    study: &'a str,
+    /// The subjects and their status (a map: its subject).
+    subjects: Vec<SubjectStatus>,
+    /// The cache entries made or read, `STAGE/KEY`.
+    entries: Vec<String>,
+}
+
+/// One invocation: its study, options, cache and record.
+struct Runner<'a> {
+    study: &'a Study,
+    opts: &'a RunOptions,
+    target: Target<'a>,
+    cache: Cache,
+    input: Input,
+    rec: RunRecord,
+    summaries: Vec<String>,
+    /// Cache entries made or read (for the marker), `STAGE/KEY`.
+    entries: Vec<String>,
+    report: &'a dyn Fn(&str),
+}
+
+/// The prepare stage's inputs: per subject (study order) its input hash
+/// and ground-truth hash (`None` where not needed), and the duplicate
+/// reason of a subject whose input bytes an earlier subject has.
+struct Inputs {
+    hashes: Vec<Option<(InputHash, Option<String>)>>,
+    duplicate_of: Vec<Option<String>>,
+}
+
+/// The prepare stage's outcome.
+struct PrepareOut {
+    rows: Vec<SubjectRow>,
+    /// (prepare key, subject) of the prepared subjects.
+    prepared: Vec<(String, Prepared)>,
+}
+
+/// The average's cache entry and key, and its stack when a later stage
+/// computes from it.
+struct AverageOut {
+    key: String,
+    stack: Option<(crate::slice::SliceStack, f64)>,
+}
+
+fn execute(
+    study: &Study,
+    opts: &RunOptions,
+    target: Target<'_>,
+    report: &dyn Fn(&str),
+) -> anyhow::Result<RunOutcome> {
     study.params.validate()?;
     let input = input_of(study)?;
+    let only = match target {
+        Target::Map { subject } => Some(
+            study
+                .subjects
+                .iter()
+                .position(|s| s.id == subject)
+                .ok_or_else(|| MapReduceError::UnknownSubject {
+                    study: study.name.clone(),
+                    id: subject.to_string(),
+                    valid: subject_ids(study),
+                })?,
+        ),
+        _ => None,
+    };
     let out = &opts.out;
-    let cache = Cache::open(out.join("cache"))?;
-    // Half-written files of a killed run (never read, never renamed into place).
-    let stale = crate::io::atomic::remove_stale(out);
-    if stale > 0 {
-        tracing::info!(
-            "removed {stale} temporary file(s) a killed run left in {}",
-            out.display()
-        );
-    }
+    let cache = if target == Target::Run {
+        let cache = Cache::open(out.join("cache"))?;
+        // Half-written files of a killed run (never read, never renamed
+        // into place). Not for map/reduce: several may share the folder.
+        let stale = crate::io::atomic::remove_stale(out);
+        if stale > 0 {
+            tracing::info!(
+                "removed {stale} temporary file(s) a killed run left in {}",
+                out.display()
+            );
+        }
+        cache
+    } else {
+        Cache::open_shared(out.join("cache"))?
+    };
     let mut rec = RunRecord::new(opts.command.clone());
     rec.seed = Some(study.seed);
     rec.params = serde_json::json!({
@@ -153,146 +405,274 @@ pub fn run(study: &Study, opts: &RunOptions, report: &dyn Fn(&str)) -> anyhow::R
         "stages": study.params,
         "extra": opts.extra_params,
     });
-    let mut summaries = Vec::new();
-    let mut say = |rec: &mut RunRecord, s: StageRecord| {
-        report(&s.summary);
-        summaries.push(s.summary.clone());
-        rec.stages.push(s);
+    let mut r = Runner {
+        study,
+        opts,
+        target,
+        cache,
+        input,
+        rec,
+        summaries: Vec::new(),
+        entries: Vec::new(),
+        report,
     };
+    let inputs = r.hash_inputs(only)?;
+    let mut prep = r.prepare(&inputs, only)?;
+    if target.mode(Stage::Average) == Mode::Skip {
+        return r.finish(&prep.rows);
+    }
+    let avg = r.average(&prep)?;
+    let subjects_csv = match target.mode(Stage::Csa) {
+        Mode::Skip => None,
+        mode => {
+            // A subject csa could not measure is failed from here on.
+            for (id, why) in r.csa(&prep, &avg, mode)? {
+                tracing::warn!("csa: subject {id} not measured: {why}");
+                if let Some(row) = prep.rows.iter_mut().find(|row| row.id == id) {
+                    row.failure = Some(format!("csa: {why}"));
+                }
+            }
+            Some(subjects_table(&prep.rows).write(&out.join("tables"))?)
+        }
+    };
+    if target.mode(Stage::Export) != Mode::Skip {
+        r.export(&avg)?;
+    }
+    if target.mode(Stage::Shape) != Mode::Skip {
+        let csv = subjects_csv.context("the shape stage reads subjects.csv of the csa stage")?;
+        r.shape(&avg, &csv[0])?;
+    }
+    r.finish(&prep.rows)
+}
 
-    // Input hashes (run.json and the prepare keys).
-    let t = Instant::now();
-    let hashes: Vec<(String, Option<String>)> = study
-        .subjects
-        .par_iter()
-        .map(|s| -> anyhow::Result<_> {
-            let f = s
+impl Runner<'_> {
+    fn say(&mut self, s: StageRecord) {
+        (self.report)(&s.summary);
+        self.summaries.push(s.summary.clone());
+        self.rec.stages.push(s);
+    }
+
+    /// `rhinomorph ARGS STUDY --out OUT` for the hints of the errors.
+    fn command(&self, args: &str) -> String {
+        let study = self
+            .study
+            .source
+            .as_ref()
+            .map(|p| p.display().to_string())
+            .unwrap_or_else(|| "STUDY.toml".into());
+        format!(
+            "rhinomorph {args} {study} --out {}{}",
+            self.opts.out.display(),
+            if self.opts.fix_sides {
+                " --fix-sides"
+            } else {
+                ""
+            }
+        )
+    }
+
+    /// The input hashes (all; for a map, its subject's and those of the
+    /// earlier subjects whose input has the same size, the only ones that
+    /// can be its duplicates) and the duplicates: the same input bytes
+    /// under two ids (NasalSeg has such pairs). The first keeps its place;
+    /// a later one is excluded with the reason, and not computed.
+    fn hash_inputs(&mut self, only: Option<usize>) -> anyhow::Result<Inputs> {
+        let t = Instant::now();
+        let subjects = &self.study.subjects;
+        let size = |j: usize| {
+            subjects[j]
                 .files
                 .first()
-                .with_context(|| format!("subject {} has no file", s.id))?;
-            let h = hash_file(f)?;
-            let truth = match opts.truth_passages.get(&s.id) {
-                Some(p) => Some(hash_file(p)?.sha256),
-                None => None,
-            };
-            Ok((h.sha256, truth))
-        })
-        .collect::<anyhow::Result<_>>()?;
-    for s in &study.subjects {
-        rec.add_input(&s.files[0])?;
-    }
-    // Duplicate subjects: the same input bytes under two ids (NasalSeg has
-    // such pairs). The first keeps its place; a later one is excluded with
-    // the reason, and not computed.
-    let duplicate_of: Vec<Option<String>> = {
+                .and_then(|f| std::fs::metadata(f).ok())
+                .map(|m| m.len())
+        };
+        let need: Vec<bool> = match only {
+            None => vec![true; subjects.len()],
+            Some(i) => (0..subjects.len())
+                .map(|j| j == i || (j < i && size(i).is_some() && size(j) == size(i)))
+                .collect(),
+        };
+        let truth_passages = &self.opts.truth_passages;
+        let hashes: Vec<Option<(InputHash, Option<String>)>> = subjects
+            .par_iter()
+            .zip(&need)
+            .map(|(s, &need)| -> anyhow::Result<_> {
+                if !need {
+                    return Ok(None);
+                }
+                let f = s
+                    .files
+                    .first()
+                    .with_context(|| format!("subject {} has no file", s.id))?;
+                let h = hash_file(f)?;
+                let truth = match truth_passages.get(&s.id) {
+                    Some(p) => Some(hash_file(p)?.sha256),
+                    None => None,
+                };
+                Ok(Some((h, truth)))
+            })
+            .collect::<anyhow::Result<_>>()?;
+        self.rec
+            .inputs
+            .extend(hashes.iter().flatten().map(|(h, _)| h.clone()));
         let mut first: BTreeMap<&str, &str> = BTreeMap::new();
-        study
-            .subjects
+        let duplicate_of = subjects
             .iter()
             .zip(&hashes)
-            .map(|(s, (h, _))| match first.get(h.as_str()) {
-                Some(id) => Some(format!(
-                    "duplicate: its input {} has the same bytes (SHA-256 {}…) as subject {id}'s; \
-                     the first is kept",
-                    s.files[0].display(),
-                    &h[..12]
-                )),
-                None => {
-                    first.insert(h, &s.id);
-                    None
+            .map(|(s, h)| {
+                let h = &h.as_ref()?.0.sha256;
+                match first.get(h.as_str()) {
+                    Some(id) => Some(format!(
+                        "duplicate: its input {} has the same bytes (SHA-256 {}…) as subject {id}'s; \
+                         the first is kept",
+                        s.files[0].display(),
+                        &h[..12]
+                    )),
+                    None => {
+                        first.insert(h, &s.id);
+                        None
+                    }
                 }
             })
-            .collect()
-    };
-    rec.timings.push(crate::runlog::StageTiming {
-        stage: "hash inputs".into(),
-        seconds: t.elapsed().as_secs_f64(),
-    });
-
-    // 1. prepare.
-    let t = Instant::now();
-    let pb = crate::progress::bar(study.subjects.len() as u64, "prepare");
-    let p = &study.params;
-    let results: Vec<(String, PrepareResult)> = study
-        .subjects
-        .par_iter()
-        .zip(&hashes)
-        .zip(&duplicate_of)
-        .map(|((s, (h, truth)), dup)| {
-            if let Some(why) = dup {
-                return (String::new(), PrepareResult::Error(why.clone()));
-            }
-            let key = KeyBuilder::new("prepare")
-                .text("id", &s.id)
-                .text("input", h)
-                .text("truth", truth.as_deref().unwrap_or(""))
-                .json("kind", &study.input)
-                .json("prep", &p.prep)
-                .json("slice", &p.slice)
-                .json("skeleton", &p.skeleton)
-                .text("fix_sides", if opts.fix_sides { "yes" } else { "" })
-                .finish();
-            let r = prepare_cached(&cache, &key, &s.id, &s.files[0], input, study, opts);
-            pb.inc(1);
-            (key, r)
+            .collect();
+        self.rec
+            .timings
+            .push(timing("hash inputs", t.elapsed().as_secs_f64()));
+        Ok(Inputs {
+            hashes,
+            duplicate_of,
         })
-        .collect();
-    pb.finish_and_clear();
-    let mut rows: Vec<SubjectRow> = Vec::new();
-    let mut prepared: Vec<(String, Prepared)> = Vec::new();
-    let (mut cached, mut computed, mut corrupt) = (0, 0, 0);
-    let mut duplicates = 0;
-    for ((s, (key, r)), dup) in study.subjects.iter().zip(results).zip(&duplicate_of) {
-        let mut row = SubjectRow {
-            id: s.id.clone(),
-            failure: None,
-            ams_choana_mm: None,
-            covariates: s.covariates.clone(),
-        };
-        if let Some(why) = dup {
-            duplicates += 1;
-            row.failure = Some(why.clone());
-            rows.push(row);
-            continue;
-        }
-        match r {
-            PrepareResult::Done {
-                value,
-                hit,
-                was_corrupt,
-            } => {
-                if hit {
-                    cached += 1;
-                } else {
-                    computed += 1;
-                }
-                corrupt += usize::from(was_corrupt);
-                match value {
-                    Ok(pr) => {
-                        for w in &pr.warnings {
-                            tracing::warn!("{}: {w}", s.id);
-                        }
-                        row.ams_choana_mm = Some(pr.ams_choana_mm);
-                        prepared.push((key, pr));
-                    }
-                    Err(why) => row.failure = Some(format!("prepare: {why}")),
-                }
-            }
-            PrepareResult::Error(why) => {
-                computed += 1;
-                row.failure = Some(format!("prepare: {why}"));
-            }
-        }
-        rows.push(row);
     }
-    let failed_prepare = rows.iter().filter(|r| r.failure.is_some()).count();
-    rec.timings.push(crate::runlog::StageTiming {
-        stage: "prepare".into(),
-        seconds: t.elapsed().as_secs_f64(),
-    });
-    say(
-        &mut rec,
-        StageRecord {
+
+    /// 1. prepare: every subject (a map: one) through the cache.
+    fn prepare(&mut self, inputs: &Inputs, only: Option<usize>) -> anyhow::Result<PrepareOut> {
+        let mode = self.target.mode(Stage::Prepare);
+        let (study, opts, cache, input) = (self.study, self.opts, &self.cache, self.input);
+        let t = Instant::now();
+        let idx: Vec<usize> = match only {
+            Some(i) => vec![i],
+            None => (0..study.subjects.len()).collect(),
+        };
+        let pb = crate::progress::bar(idx.len() as u64, "prepare");
+        let p = &study.params;
+        let results: Vec<(String, PrepareResult)> = idx
+            .par_iter()
+            .map(|&i| {
+                let s = &study.subjects[i];
+                if let Some(why) = &inputs.duplicate_of[i] {
+                    return (String::new(), PrepareResult::Error(why.clone()));
+                }
+                let (h, truth) = inputs.hashes[i].as_ref().expect("hashed");
+                let key = KeyBuilder::new("prepare")
+                    .text("id", &s.id)
+                    .text("input", &h.sha256)
+                    .text("truth", truth.as_deref().unwrap_or(""))
+                    .json("kind", &study.input)
+                    .json("prep", &p.prep)
+                    .json("slice", &p.slice)
+                    .json("skeleton", &p.skeleton)
+                    .text("fix_sides", if opts.fix_sides { "yes" } else { "" })
+                    .finish();
+                let r = prepare_cached(
+                    cache,
+                    &key,
+                    &s.id,
+                    &s.files[0],
+                    input,
+                    study,
+                    opts,
+                    mode == Mode::Compute,
+                );
+                pb.inc(1);
+                (key, r)
+            })
+            .collect();
+        pb.finish_and_clear();
+        let mut rows: Vec<SubjectRow> = Vec::new();
+        let mut prepared: Vec<(String, Prepared)> = Vec::new();
+        let mut missing: Vec<&str> = Vec::new();
+        let (mut cached, mut computed, mut corrupt) = (0, 0, 0);
+        let mut duplicates = 0;
+        for (&i, (key, r)) in idx.iter().zip(results) {
+            let s = &study.subjects[i];
+            let mut row = SubjectRow {
+                id: s.id.clone(),
+                failure: None,
+                ams_choana_mm: None,
+                covariates: s.covariates.clone(),
+            };
+            if let Some(why) = &inputs.duplicate_of[i] {
+                duplicates += 1;
+                row.failure = Some(why.clone());
+                rows.push(row);
+                continue;
+            }
+            match r {
+                PrepareResult::Done {
+                    value,
+                    hit,
+                    was_corrupt,
+                } => {
+                    if hit {
+                        cached += 1;
+                    } else {
+                        computed += 1;
+                    }
+                    self.entries.push(format!("prepare/{key}"));
+                    corrupt += usize::from(was_corrupt);
+                    match value {
+                        Ok(pr) => {
+                            for w in &pr.warnings {
+                                tracing::warn!("{}: {w}", s.id);
+                            }
+                            row.ams_choana_mm = Some(pr.ams_choana_mm);
+                            prepared.push((key, pr));
+                        }
+                        Err(why) => row.failure = Some(format!("prepare: {why}")),
+                    }
+                }
+                PrepareResult::Error(why) => {
+                    computed += 1;
+                    row.failure = Some(format!("prepare: {why}"));
+                }
+                PrepareResult::Missing => missing.push(&s.id),
+            }
+            rows.push(row);
+        }
+        if !missing.is_empty() {
+            let shown = 20;
+            let mut commands: Vec<String> = missing
+                .iter()
+                .take(shown)
+                .map(|id| format!("  {}", self.command(&format!("map prepare --subject {id}"))))
+                .collect();
+            if missing.len() > shown {
+                commands.push(format!(
+                    "  … and the same for the other {}",
+                    missing.len() - shown
+                ));
+            }
+            return Err(MapReduceError::NotCached {
+                missing: missing.iter().map(|id| format!("prepare {id}")).collect(),
+                message: format!(
+                    "`{}` needs the prepare stage of every subject, but {} of {} subjects have no \
+                     prepare entry (for this study file and its parameters) in the cache {}: {}; \
+                     nothing was computed. Run first:\n{}",
+                    self.target,
+                    missing.len(),
+                    idx.len(),
+                    cache.root().display(),
+                    missing.join(", "),
+                    commands.join("\n")
+                ),
+            }
+            .into());
+        }
+        let failed_prepare = rows.iter().filter(|r| r.failure.is_some()).count();
+        self.rec
+            .timings
+            .push(timing("prepare", t.elapsed().as_secs_f64()));
+        self.say(StageRecord {
             stage: "prepare".into(),
             cached,
             computed,
@@ -300,7 +680,7 @@ pub fn run(study: &Study, opts: &RunOptions, report: &dyn Fn(&str)) -> anyhow::R
             corrupt,
             summary: format!(
                 "prepare: {} subjects: {cached} cached, {computed} computed, {failed_prepare} failed{}{} ({:.1} s)",
-                study.subjects.len(),
+                idx.len(),
                 if duplicates > 0 {
                     format!(" ({duplicates} of them duplicates)")
                 } else {
@@ -313,215 +693,320 @@ pub fn run(study: &Study, opts: &RunOptions, report: &dyn Fn(&str)) -> anyhow::R
                 },
                 t.elapsed().as_secs_f64()
             ),
-        },
-    );
-    for r in &rows {
-        if let Some(f) = &r.failure {
-            tracing::warn!("{}: {f}", r.id);
-        }
-    }
-    if prepared.len() < 2 {
-        let list: Vec<String> = rows
-            .iter()
-            .filter_map(|r| r.failure.as_ref().map(|f| format!("  {}: {f}", r.id)))
-            .collect();
-        bail!(
-            "study `{}`: the average needs at least two subjects that complete the per-subject stages; \
-             {} of {} did not:\n{}",
-            study.name,
-            list.len(),
-            rows.len(),
-            list.join("\n")
-        );
-    }
-    // The subjects' stacks in the output layout (stacks/subjects/<id>.nrrd).
-    for (_, pr) in &prepared {
-        let bytes = std::fs::read(&pr.stack_path)
-            .with_context(|| format!("reading {}", pr.stack_path.display()))?;
-        crate::io::atomic::write_bytes(
-            &out.join("stacks")
-                .join("subjects")
-                .join(format!("{}.nrrd", pr.id)),
-            &bytes,
-        )?;
-    }
-
-    // 2. average.
-    let avg_key = prepared
-        .iter()
-        .fold(KeyBuilder::new("average"), |k, (key, pr)| {
-            k.text("subject", &pr.id).text("prepare", key)
-        })
-        .json("slice", &p.slice)
-        .json("skeleton", &p.skeleton)
-        .json("template", &p.template)
-        .json("register", &p.register)
-        .json("average", &p.average)
-        .text(
-            "failed",
-            &rows
-                .iter()
-                .filter(|r| r.failure.is_some())
-                .map(|r| r.id.as_str())
-                .collect::<Vec<_>>()
-                .join(","),
-        )
-        .finish();
-    let used: Vec<Prepared> = prepared.iter().map(|(_, p)| p.clone()).collect();
-    let failed: Vec<super::average::Failed> = rows
-        .iter()
-        .filter_map(|r| {
-            r.failure.as_ref().map(|f| super::average::Failed {
-                id: r.id.clone(),
-                reason: f.clone(),
-            })
-        })
-        .collect();
-    let (entry, s, secs) = population_stage(&cache, "average", &avg_key, |tmp| {
-        let st = super::average::AverageStudy {
-            subjects: Vec::new(),
-            input,
-            slice: p.slice.clone(),
-            skeleton: p.skeleton,
-            template: p.template.clone(),
-            register: p.register.clone(),
-            average: p.average.clone(),
-            out: tmp.to_path_buf(),
-            limits: opts.limits,
-            truth_passages: Default::default(),
-        };
-        let o = super::average::run_prepared(&st, used.clone(), failed.clone())?;
-        Ok(StageInfo {
-            summary: crate::cli::average::summary(&o, p.register.lambda),
-            warnings: o.warnings.clone(),
-            failed: Vec::new(),
-        })
-    });
-    let Some((entry, info)) = entry else {
-        bail!("study `{}`: {}", study.name, s.summary);
-    };
-    for w in &info.warnings {
-        tracing::warn!("{w}");
-    }
-    rec.timings.push(timing("average", secs));
-    say(&mut rec, s);
-    entry.copy_into(out, |_| false)?;
-    let (average, mean_ams_choana) = read_stack_scaled(&entry.path("stacks/average.nrrd"))?;
-
-    // 3. csa.
-    let csa_key = KeyBuilder::new("csa")
-        .text("average", &avg_key)
-        .json("csa", &p.csa)
-        .json("skeleton", &p.skeleton)
-        .finish();
-    let (csa_entry, s, secs) = population_stage(&cache, "csa", &csa_key, |tmp| {
-        let c = super::csa::CsaStudy {
-            subjects: used
-                .iter()
-                .map(|p| super::csa::CsaSubject {
-                    id: p.id.clone(),
-                    stack_path: p.stack_path.clone(),
-                    truth_path: p.truth_path.clone(),
-                })
-                .collect(),
-            average: Some((&average, mean_ams_choana)),
-            skeleton: p.skeleton,
-            csa: p.csa.clone(),
-            out: tmp.to_path_buf(),
-        };
-        let o = super::csa::run(&c)?;
-        Ok(StageInfo {
-            summary: crate::cli::csa::summary(&o),
-            warnings: Vec::new(),
-            failed: o.failed.clone(),
-        })
-    });
-    rec.timings.push(timing("csa", secs));
-    say(&mut rec, s);
-    if let Some((e, info)) = &csa_entry {
-        e.copy_into(out, |_| false)?;
-        for (id, why) in &info.failed {
-            tracing::warn!("csa: subject {id} not measured: {why}");
-            if let Some(r) = rows.iter_mut().find(|r| &r.id == id) {
-                r.failure = Some(format!("csa: {why}"));
+        });
+        for r in &rows {
+            if let Some(f) = &r.failure {
+                tracing::warn!("{}: {f}", r.id);
             }
         }
+        if prepared.len() < 2 && self.target.mode(Stage::Average) != Mode::Skip {
+            let list: Vec<String> = rows
+                .iter()
+                .filter_map(|r| r.failure.as_ref().map(|f| format!("  {}: {f}", r.id)))
+                .collect();
+            bail!(
+                "study `{}`: the average needs at least two subjects that complete the per-subject stages; \
+                 {} of {} did not:\n{}",
+                study.name,
+                list.len(),
+                rows.len(),
+                list.join("\n")
+            );
+        }
+        // The subjects' stacks in the output layout (stacks/subjects/<id>.nrrd).
+        for (_, pr) in &prepared {
+            let bytes = std::fs::read(&pr.stack_path)
+                .with_context(|| format!("reading {}", pr.stack_path.display()))?;
+            crate::io::atomic::write_bytes(
+                &opts
+                    .out
+                    .join("stacks")
+                    .join("subjects")
+                    .join(format!("{}.nrrd", pr.id)),
+                &bytes,
+            )?;
+        }
+        Ok(PrepareOut { rows, prepared })
     }
-    let subjects_csv = subjects_table(&rows).write(&out.join("tables"))?;
 
-    // 4. export of the average.
-    let exp_key = KeyBuilder::new("export")
-        .text("average", &avg_key)
-        .text("study", &study.name)
-        .json("surface", &p.surface)
-        .finish();
-    let (exp_entry, s, secs) = population_stage(&cache, "export", &exp_key, |tmp| {
-        let o = super::export::export(
-            &average,
-            mean_ams_choana,
-            &p.surface,
-            tmp,
-            &super::export::ExportOptions {
-                provenance: serde_json::json!({ "study": study.name, "stack": "stacks/average.nrrd" }),
+    /// A population stage through the cache ([`population_stage`]); a
+    /// reduce's upstream stage that is not cached is an error naming the
+    /// reduce that makes it, and a reduce's own stage that fails is an
+    /// error (`run` goes on without it).
+    fn population(
+        &mut self,
+        stage: Stage,
+        key: &str,
+        compute: impl FnOnce(&Path) -> anyhow::Result<StageInfo>,
+    ) -> anyhow::Result<(Option<(Entry, StageInfo)>, StageRecord, f64)> {
+        let mode = self.target.mode(stage);
+        let Some((entry, s, secs)) =
+            population_stage(&self.cache, stage.name(), key, mode, compute)
+        else {
+            return Err(MapReduceError::NotCached {
+                missing: vec![stage.name().into()],
+                message: format!(
+                    "`{}` needs the {} stage, which is not in the cache {} (no entry {}/{}…, for \
+                     this study file and its parameters); nothing was computed. Run first:\n  {}",
+                    self.target,
+                    stage.name(),
+                    self.cache.root().display(),
+                    stage.name(),
+                    &key[..12],
+                    self.command(&format!("reduce {}", stage.name()))
+                ),
+            }
+            .into());
+        };
+        if mode == Mode::Compute && entry.is_some() {
+            self.entries.push(format!("{}/{key}", stage.name()));
+        }
+        if entry.is_none() && self.target != Target::Run {
+            (self.report)(&s.summary);
+            bail!("study `{}`: {}", self.study.name, s.summary);
+        }
+        Ok((entry, s, secs))
+    }
+
+    /// 2. average: the template, registrations and median mask.
+    fn average(&mut self, prep: &PrepareOut) -> anyhow::Result<AverageOut> {
+        let (study, opts, input) = (self.study, self.opts, self.input);
+        let p = &study.params;
+        let rows = &prep.rows;
+        let key = prep
+            .prepared
+            .iter()
+            .fold(KeyBuilder::new("average"), |k, (key, pr)| {
+                k.text("subject", &pr.id).text("prepare", key)
+            })
+            .json("slice", &p.slice)
+            .json("skeleton", &p.skeleton)
+            .json("template", &p.template)
+            .json("register", &p.register)
+            .json("average", &p.average)
+            .text(
+                "failed",
+                &rows
+                    .iter()
+                    .filter(|r| r.failure.is_some())
+                    .map(|r| r.id.as_str())
+                    .collect::<Vec<_>>()
+                    .join(","),
+            )
+            .finish();
+        let used: Vec<Prepared> = prep.prepared.iter().map(|(_, p)| p.clone()).collect();
+        let failed: Vec<super::average::Failed> = rows
+            .iter()
+            .filter_map(|r| {
+                r.failure.as_ref().map(|f| super::average::Failed {
+                    id: r.id.clone(),
+                    reason: f.clone(),
+                })
+            })
+            .collect();
+        let (entry, s, secs) = self.population(Stage::Average, &key, |tmp| {
+            let st = super::average::AverageStudy {
+                subjects: Vec::new(),
+                input,
+                slice: p.slice.clone(),
+                skeleton: p.skeleton,
+                template: p.template.clone(),
+                register: p.register.clone(),
+                average: p.average.clone(),
+                out: tmp.to_path_buf(),
+                limits: opts.limits,
+                truth_passages: Default::default(),
+            };
+            let o = super::average::run_prepared(&st, used, failed)?;
+            Ok(StageInfo {
+                summary: crate::cli::average::summary(&o, p.register.lambda),
+                warnings: o.warnings.clone(),
+                failed: Vec::new(),
+            })
+        })?;
+        let Some((entry, info)) = entry else {
+            bail!("study `{}`: {}", study.name, s.summary);
+        };
+        for w in &info.warnings {
+            tracing::warn!("{w}");
+        }
+        self.rec.timings.push(timing("average", secs));
+        self.say(s);
+        entry.copy_into(&opts.out, |_| false)?;
+        let needed = [Stage::Csa, Stage::Export]
+            .iter()
+            .any(|&s| self.target.mode(s) == Mode::Compute);
+        let stack = if needed {
+            Some(read_stack_scaled(&entry.path("stacks/average.nrrd"))?)
+        } else {
+            None
+        };
+        Ok(AverageOut { key, stack })
+    }
+
+    /// 3. csa of the subjects and the average; the subjects it could not
+    /// measure, with the reason.
+    fn csa(
+        &mut self,
+        prep: &PrepareOut,
+        avg: &AverageOut,
+        mode: Mode,
+    ) -> anyhow::Result<Vec<(String, String)>> {
+        let study = self.study;
+        let p = &study.params;
+        let key = KeyBuilder::new("csa")
+            .text("average", &avg.key)
+            .json("csa", &p.csa)
+            .json("skeleton", &p.skeleton)
+            .finish();
+        debug_assert_eq!(mode, self.target.mode(Stage::Csa));
+        let (entry, s, secs) = self.population(Stage::Csa, &key, |tmp| {
+            let (average, mean_ams_choana) = avg
+                .stack
+                .as_ref()
+                .context("the average's stack was not read")?;
+            let c = super::csa::CsaStudy {
+                subjects: prep
+                    .prepared
+                    .iter()
+                    .map(|(_, p)| super::csa::CsaSubject {
+                        id: p.id.clone(),
+                        stack_path: p.stack_path.clone(),
+                        truth_path: p.truth_path.clone(),
+                    })
+                    .collect(),
+                average: Some((average, *mean_ams_choana)),
+                skeleton: p.skeleton,
+                csa: p.csa.clone(),
+                out: tmp.to_path_buf(),
+            };
+            let o = super::csa::run(&c)?;
+            Ok(StageInfo {
+                summary: crate::cli::csa::summary(&o),
+                warnings: Vec::new(),
+                failed: o.failed.clone(),
+            })
+        })?;
+        self.rec.timings.push(timing("csa", secs));
+        self.say(s);
+        match entry {
+            Some((e, info)) => {
+                e.copy_into(&self.opts.out, |_| false)?;
+                Ok(info.failed)
+            }
+            None => Ok(Vec::new()),
+        }
+    }
+
+    /// 4. export of the average.
+    fn export(&mut self, avg: &AverageOut) -> anyhow::Result<()> {
+        let study = self.study;
+        let p = &study.params;
+        let key = KeyBuilder::new("export")
+            .text("average", &avg.key)
+            .text("study", &study.name)
+            .json("surface", &p.surface)
+            .finish();
+        let (entry, s, secs) = self.population(Stage::Export, &key, |tmp| {
+            let (average, mean_ams_choana) =
+                avg.stack.as_ref().context("the average's stack was not read")?;
+            let o = super::export::export(
+                average,
+                *mean_ams_choana,
+                &p.surface,
+                tmp,
+                &super::export::ExportOptions {
+                    provenance: serde_json::json!({ "study": study.name, "stack": "stacks/average.nrrd" }),
+                    ..Default::default()
+                },
+            )?;
+            Ok(StageInfo {
+                summary: super::export::summary(&o),
+                ..Default::default()
+            })
+        })?;
+        self.rec.timings.push(timing("export", secs));
+        self.say(s);
+        if let Some((e, _)) = &entry {
+            e.copy_into(&self.opts.out, |_| false)?;
+        }
+        Ok(())
+    }
+
+    /// 5. shape statistics (reads tables/ of the output folder).
+    fn shape(&mut self, avg: &AverageOut, subjects_csv: &Path) -> anyhow::Result<()> {
+        let study = self.study;
+        let out = &self.opts.out;
+        let shape_params = super::shape::ShapeStudyParams {
+            formula: study.params.shape.formula.clone(),
+            analysis: crate::shape::analysis::AnalysisParams {
+                seed: study.seed,
                 ..Default::default()
             },
-        )?;
-        Ok(StageInfo {
-            summary: super::export::summary(&o),
             ..Default::default()
-        })
-    });
-    rec.timings.push(timing("export", secs));
-    say(&mut rec, s);
-    if let Some((e, _)) = &exp_entry {
-        e.copy_into(out, |_| false)?;
+        };
+        let subjects_bytes = std::fs::read(subjects_csv)
+            .with_context(|| format!("reading {}", subjects_csv.display()))?;
+        let key = KeyBuilder::new("shape")
+            .text("average", &avg.key)
+            .text("subjects.csv", &super::cache::sha256_hex(&subjects_bytes))
+            .json("shape", &shape_params)
+            .finish();
+        let (entry, s, secs) = self.population(Stage::Shape, &key, |tmp| {
+            let o = super::shape::run_to(out, tmp, None, &shape_params)?;
+            Ok(StageInfo {
+                summary: super::shape::summary(&o)
+                    .lines()
+                    .collect::<Vec<_>>()
+                    .join(";"),
+                ..Default::default()
+            })
+        })?;
+        self.rec.timings.push(timing("shape", secs));
+        self.say(s);
+        if let Some((e, _)) = &entry {
+            e.copy_into(out, |_| false)?;
+        }
+        Ok(())
     }
 
-    // 5. shape statistics (reads tables/ of the output folder).
-    let shape_params = super::shape::ShapeStudyParams {
-        formula: p.shape.formula.clone(),
-        analysis: crate::shape::analysis::AnalysisParams {
-            seed: study.seed,
-            ..Default::default()
-        },
-        ..Default::default()
-    };
-    let subjects_bytes = std::fs::read(&subjects_csv[0])
-        .with_context(|| format!("reading {}", subjects_csv[0].display()))?;
-    let shape_key = KeyBuilder::new("shape")
-        .text("average", &avg_key)
-        .text("subjects.csv", &super::cache::sha256_hex(&subjects_bytes))
-        .json("shape", &shape_params)
-        .finish();
-    let (shape_entry, s, secs) = population_stage(&cache, "shape", &shape_key, |tmp| {
-        let o = super::shape::run_to(out, tmp, None, &shape_params)?;
-        Ok(StageInfo {
-            summary: super::shape::summary(&o)
-                .lines()
-                .collect::<Vec<_>>()
-                .join(";"),
-            ..Default::default()
+    /// The end: `run.json` and `index.html` (`run`, `reduce report`) and
+    /// the marker (map, reduce).
+    fn finish(mut self, rows: &[SubjectRow]) -> anyhow::Result<RunOutcome> {
+        let out = &self.opts.out;
+        for r in rows {
+            self.rec.subjects.push(SubjectStatus {
+                subject: r.id.clone(),
+                status: r.status().into(),
+                reason: r.failure.clone().unwrap_or_default(),
+            });
+        }
+        if matches!(self.target, Target::Run | Target::Reduce(Stage::Report)) {
+            self.rec.write(&out.join("run.json"))?;
+            crate::report::index::write_index(out)?;
+        }
+        let marker = match self.target {
+            Target::Run => None,
+            Target::Map { subject } => Some(marker_path(Stage::Prepare, Some(subject))),
+            Target::Reduce(s) => Some(marker_path(s, None)),
+        };
+        if let Some(m) = marker {
+            let body = Marker {
+                command: self.target.to_string(),
+                study: &self.study.name,
+                subjects: self.rec.subjects.clone(),
+                entries: std::mem::take(&mut self.entries),
+            };
+            crate::io::atomic::write_bytes(
+                &out.join(m),
+                serde_json::to_string_pretty(&body)?.as_bytes(),
+            )?;
+        }
+        Ok(RunOutcome {
+            record: self.rec,
+            summaries: self.summaries,
         })
-    });
-    rec.timings.push(timing("shape", secs));
-    say(&mut rec, s);
-    if let Some((e, _)) = &shape_entry {
-        e.copy_into(out, |_| false)?;
     }
-
-    for r in &rows {
-        rec.subjects.push(SubjectStatus {
-            subject: r.id.clone(),
-            status: r.status().into(),
-            reason: r.failure.clone().unwrap_or_default(),
-        });
-    }
-    rec.write(&out.join("run.json"))?;
-    crate::report::index::write_index(out)?;
-    Ok(RunOutcome {
-        record: rec,
-        summaries,
-    })
 }
 
 fn timing(stage: &str, seconds: f64) -> crate::runlog::StageTiming {
@@ -534,12 +1019,16 @@ fn timing(stage: &str, seconds: f64) -> crate::runlog::StageTiming {
 /// A population stage through the cache: the entry (hit or freshly
 /// computed) and its info, or `None` when the stage failed (not cached);
 /// the stage's record and its wall time, s.
+/// With [`Mode::Require`], a stage not in the cache is `None` (nothing
+/// computed).
+#[allow(clippy::type_complexity)]
 fn population_stage(
     cache: &Cache,
     stage: &str,
     key: &str,
+    mode: Mode,
     compute: impl FnOnce(&Path) -> anyhow::Result<StageInfo>,
-) -> (Option<(Entry, StageInfo)>, StageRecord, f64) {
+) -> Option<(Option<(Entry, StageInfo)>, StageRecord, f64)> {
     let t = Instant::now();
     let pb = crate::progress::bar(1, stage);
     let mut rec = StageRecord {
@@ -571,6 +1060,10 @@ fn population_stage(
         Some(h) => {
             rec.cached = 1;
             Ok(h)
+        }
+        None if mode != Mode::Compute => {
+            pb.finish_and_clear();
+            return None;
         }
         None => {
             rec.computed = 1;
@@ -605,13 +1098,13 @@ fn population_stage(
                 .strip_prefix(&format!("{stage}: "))
                 .unwrap_or(&info.summary);
             rec.summary = format!("{stage}: {how}{corrupt}; {body} ({secs:.1} s)");
-            (Some((e, info)), rec, secs)
+            Some((Some((e, info)), rec, secs))
         }
         Err(e) => {
             rec.failed = 1;
             rec.summary = format!("{stage}: FAILED{corrupt}: {e:#} ({secs:.1} s)");
             tracing::error!("{}", rec.summary);
-            (None, rec, secs)
+            Some((None, rec, secs))
         }
     }
 }
@@ -626,8 +1119,13 @@ enum PrepareResult {
     },
     /// The cache itself failed (not a property of the subject's data).
     Error(String),
+    /// Not in the cache, and not to be computed (a reduce).
+    Missing,
 }
 
+/// A subject's prepare entry, computed and stored on a miss when
+/// `compute`, else [`PrepareResult::Missing`].
+#[allow(clippy::too_many_arguments)]
 fn prepare_cached(
     cache: &Cache,
     key: &str,
@@ -636,6 +1134,7 @@ fn prepare_cached(
     input: Input,
     study: &Study,
     opts: &RunOptions,
+    compute: bool,
 ) -> PrepareResult {
     let mut was_corrupt = false;
     match cache.lookup("prepare", key) {
@@ -657,6 +1156,9 @@ fn prepare_cached(
         },
         Lookup::Corrupt(_) => was_corrupt = true,
         Lookup::Miss => {}
+    }
+    if !compute {
+        return PrepareResult::Missing;
     }
     let stored = cache.store("prepare", key, |tmp| {
         match prepare_with(
