@@ -9,7 +9,6 @@
 use super::GlobalArgs;
 use crate::pipeline::run::{RunOptions, Stage, marker_path, subject_ids};
 use crate::study::Study;
-use anyhow::Context;
 use clap::{Args, ValueEnum};
 use std::path::PathBuf;
 
@@ -167,8 +166,7 @@ pub fn run_reduce(global: &GlobalArgs, args: ReduceArgs) -> anyhow::Result<()> {
                 eprintln!("{line}");
             }
         })
-    })
-    .with_context(|| format!("reduce {}", stage.name()))?;
+    })?;
     if !quiet {
         eprintln!(
             "wrote {}",
