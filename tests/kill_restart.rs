@@ -38,30 +38,6 @@ fn scratch() -> tempfile::TempDir {
     }
 }
 
-fn setup(dir: &Path) -> PathBuf {
-    let data = dir.join("data");
-    std::fs::write(dir.join("phantom.toml"), "spacing_mm = [1.0, 1.0, 2.0]\n").unwrap();
-    let st = common::bin()
-        .args(["-q", "phantom", "--n", "4", "--seed", "5", "--params"])
-        .arg(dir.join("phantom.toml"))
-        .arg("--out")
-        .arg(&data)
-        .status()
-        .unwrap();
-    assert!(st.success());
-    let mut toml = String::from(
-        "name = \"kill\"\nseed = 3\n[input]\nkind = \"labels\"\n\
-         [register]\nlambda = 10.0\nlambdas = [10.0]\n\
-         [slice]\nspacing_mm = 3.0\npixel_mm = 0.5\n[surface]\nfield_step = 2\n",
-    );
-    for id in ["S001", "S002", "S003", "S004"] {
-        toml += &format!("[[subjects]]\nfile = \"data/{id}_seg.nrrd\"\n");
-    }
-    let study = dir.join("kill.toml");
-    std::fs::write(&study, toml).unwrap();
-    study
-}
-
 fn start(study: &Path, out: &Path, threads: usize) -> Child {
     common::bin()
         .args(["-q", "run"])
@@ -160,7 +136,7 @@ fn average_entry_exists(out: &Path) -> bool {
 #[test]
 fn killed_runs_restart_to_identical_outputs_and_threads_do_not_matter() {
     let dir = scratch();
-    let study = setup(dir.path());
+    let study = common::small_phantom_study(dir.path(), "kill");
 
     // The uninterrupted reference, 2 threads.
     let reference = dir.path().join("ref");

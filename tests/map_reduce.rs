@@ -18,8 +18,6 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
-const IDS: [&str; 4] = ["S001", "S002", "S003", "S004"];
-
 fn scratch() -> tempfile::TempDir {
     let shm = Path::new("/dev/shm");
     let b = tempfile::Builder::new()
@@ -30,30 +28,6 @@ fn scratch() -> tempfile::TempDir {
             std::env::temp_dir()
         });
     b.unwrap()
-}
-
-fn setup(dir: &Path) -> PathBuf {
-    let data = dir.join("data");
-    std::fs::write(dir.join("phantom.toml"), "spacing_mm = [1.0, 1.0, 2.0]\n").unwrap();
-    let st = common::bin()
-        .args(["-q", "phantom", "--n", "4", "--seed", "5", "--params"])
-        .arg(dir.join("phantom.toml"))
-        .arg("--out")
-        .arg(&data)
-        .status()
-        .unwrap();
-    assert!(st.success());
-    let mut toml = String::from(
-        "name = \"mr\"\nseed = 3\n[input]\nkind = \"labels\"\n\
-         [register]\nlambda = 10.0\nlambdas = [10.0]\n\
-         [slice]\nspacing_mm = 3.0\npixel_mm = 0.5\n[surface]\nfield_step = 2\n",
-    );
-    for id in IDS {
-        toml += &format!("[[subjects]]\nfile = \"data/{id}_seg.nrrd\"\n");
-    }
-    let study = dir.join("mr.toml");
-    std::fs::write(&study, toml).unwrap();
-    study
 }
 
 /// `rhinomorph ARGS` (the study file and `--out` appended when given).
@@ -131,7 +105,7 @@ fn entries(out: &Path, stage: &str) -> usize {
 #[test]
 fn map_reduce_then_run_is_all_cached_and_identical_to_a_plain_run() {
     let dir = scratch();
-    let study = setup(dir.path());
+    let study = common::small_phantom_study(dir.path(), "mr");
     let mr = dir.path().join("mr");
     let plain = dir.path().join("plain");
 

@@ -7,7 +7,8 @@
 //! --list-subjects STUDY.toml` prints the subject ids, one per line.
 
 use super::GlobalArgs;
-use crate::pipeline::run::{RunOptions, Stage, marker_path, subject_ids};
+use super::run::{StageArgs, options};
+use crate::pipeline::run::{Stage, marker_path, subject_ids};
 use crate::study::Study;
 use clap::{Args, ValueEnum};
 use std::path::PathBuf;
@@ -48,21 +49,6 @@ impl From<ReduceStage> for Stage {
     }
 }
 
-/// Options `map` and `reduce` share with `run` (give them the same values
-/// in every map and reduce of a study, and in `run`).
-#[derive(Debug, Args)]
-pub struct StageArgs {
-    /// Output folder (default `reports/<study name>`; the cache is DIR/cache).
-    #[arg(long, value_name = "DIR")]
-    pub out: Option<PathBuf>,
-    /// As `run --fix-sides` (part of the prepare stage's cache key).
-    #[arg(long)]
-    pub fix_sides: bool,
-    /// Worker threads (default: one per core). Results do not depend on it.
-    #[arg(long, value_name = "N")]
-    pub threads: Option<usize>,
-}
-
 /// Arguments of `map`.
 #[derive(Debug, Args)]
 pub struct MapArgs {
@@ -94,20 +80,6 @@ pub struct ReduceArgs {
     /// Output, cache and threads.
     #[command(flatten)]
     pub common: StageArgs,
-}
-
-fn options(study: &Study, common: &StageArgs, global: &GlobalArgs, command: String) -> RunOptions {
-    RunOptions {
-        out: common
-            .out
-            .clone()
-            .unwrap_or_else(|| PathBuf::from("reports").join(&study.name)),
-        limits: global.limits(),
-        truth_passages: Default::default(),
-        command,
-        fix_sides: common.fix_sides,
-        extra_params: serde_json::Value::Null,
-    }
 }
 
 /// Runs `map`.

@@ -24,6 +24,16 @@ pub struct RunArgs {
     /// Quick form: label values of the right cavity, left cavity and nasopharynx.
     #[arg(long, value_name = "R,L,NP")]
     pub labels: Option<String>,
+    /// Output folder, side fix and threads.
+    #[command(flatten)]
+    pub common: StageArgs,
+}
+
+/// Options `run`, `map` and `reduce` share (the maps and reduces of a study
+/// take the values its `run` takes: `--fix-sides` is part of the prepare
+/// stage's cache key).
+#[derive(Debug, Args)]
+pub struct StageArgs {
     /// Output folder (default `reports/<study name>`; the cache is DIR/cache).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -50,20 +60,10 @@ pub fn run(global: &GlobalArgs, args: RunArgs) -> anyhow::Result<()> {
         })?,
         (None, None) => anyhow::bail!("give a study file or --inputs GLOB --kind labels|ct"),
     };
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("reports").join(&study.name));
-    let opts = RunOptions {
-        out: out.clone(),
-        limits: global.limits(),
-        truth_passages: Default::default(),
-        command: "run".into(),
-        fix_sides: args.fix_sides,
-        extra_params: serde_json::Value::Null,
-    };
+    let opts = options(&study, &args.common, global, "run".into());
+    let out = opts.out.clone();
     let quiet = global.quiet;
-    in_pool(args.threads, || {
+    in_pool(args.common.threads, || {
         run_study(&study, &opts, &|line| {
             if !quiet {
                 eprintln!("{line}");
@@ -88,5 +88,25 @@ pub fn in_pool<T: Send>(
             .context("starting the worker threads")?
             .install(go),
         None => go(),
+    }
+}
+
+/// The options of a run, map or reduce of `study`, recorded as `command`.
+pub fn options(
+    study: &Study,
+    common: &StageArgs,
+    global: &GlobalArgs,
+    command: String,
+) -> RunOptions {
+    RunOptions {
+        out: common
+            .out
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("reports").join(&study.name)),
+        limits: global.limits(),
+        truth_passages: Default::default(),
+        command,
+        fix_sides: common.fix_sides,
+        extra_params: serde_json::Value::Null,
     }
 }

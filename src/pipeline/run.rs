@@ -25,6 +25,24 @@
 //! `run.json`) and the run goes on; without an average there is nothing to
 //! go on with, so fewer than two prepared subjects, or a failed average, is
 //! an error (listing every subject's reason).
+//!
+//! **Map and reduce** (`rhinomorph map`, `rhinomorph reduce`; issue 13):
+//! the same stage functions one at a time, for a workflow engine that
+//! spreads a study over processes or machines. [`map`] runs prepare for one
+//! subject; [`reduce`] one population stage, taking every stage it reads
+//! from the cache (`average` reads every subject's prepare; `csa` and
+//! `export` the average; `shape` csa's `subjects.csv`) and failing with
+//! [`MapReduceError::NotCached`], which names what is missing and the
+//! command that makes it, instead of computing it; [`Stage::Report`]
+//! computes nothing and writes the output folder, `run.json` and the
+//! report page as `run` does. The keys are `run`'s, so after every map and
+//! reduce `run` finds everything cached. Each map or reduce writes a
+//! marker ([`marker_path`]) for the engine's dependency graph. A reduce's
+//! own stage that fails is an error (`run` reports it and goes on); a
+//! failed population stage is not cached, so the reduces after it fail
+//! too. Maps and reduces may run at the same time in one output folder:
+//! they do not clean up temporary files ([`Cache::open_shared`]); the next
+//! `run` does.
 
 use super::cache::{Cache, Entry, KeyBuilder, Lookup};
 use super::prepare::{Input, Prepared, prepare_with, read_stack_scaled};
@@ -424,9 +442,9 @@ fn execute(
     let avg = r.average(&prep)?;
     let subjects_csv = match target.mode(Stage::Csa) {
         Mode::Skip => None,
-        mode => {
+        _ => {
             // A subject csa could not measure is failed from here on.
-            for (id, why) in r.csa(&prep, &avg, mode)? {
+            for (id, why) in r.csa(&prep, &avg)? {
                 tracing::warn!("csa: subject {id} not measured: {why}");
                 if let Some(row) = prep.rows.iter_mut().find(|row| row.id == id) {
                     row.failure = Some(format!("csa: {why}"));
@@ -729,16 +747,17 @@ impl Runner<'_> {
         Ok(PrepareOut { rows, prepared })
     }
 
-    /// A population stage through the cache ([`population_stage`]); a
-    /// reduce's upstream stage that is not cached is an error naming the
-    /// reduce that makes it, and a reduce's own stage that fails is an
-    /// error (`run` goes on without it).
+    /// A population stage through the cache ([`population_stage`]): its
+    /// timing and summary recorded, its entry copied into the output
+    /// folder. A reduce's upstream stage that is not cached is an error
+    /// naming the reduce that makes it; a failed stage is an error for a
+    /// reduce and for the average, else `None` (`run` goes on without it).
     fn population(
         &mut self,
         stage: Stage,
         key: &str,
         compute: impl FnOnce(&Path) -> anyhow::Result<StageInfo>,
-    ) -> anyhow::Result<(Option<(Entry, StageInfo)>, StageRecord, f64)> {
+    ) -> anyhow::Result<Option<(Entry, StageInfo)>> {
         let mode = self.target.mode(stage);
         let Some((entry, s, secs)) =
             population_stage(&self.cache, stage.name(), key, mode, compute)
@@ -761,11 +780,15 @@ impl Runner<'_> {
         if mode == Mode::Compute && entry.is_some() {
             self.entries.push(format!("{}/{key}", stage.name()));
         }
-        if entry.is_none() && self.target != Target::Run {
-            (self.report)(&s.summary);
+        if entry.is_none() && (self.target != Target::Run || stage == Stage::Average) {
             bail!("study `{}`: {}", self.study.name, s.summary);
         }
-        Ok((entry, s, secs))
+        self.rec.timings.push(timing(stage.name(), secs));
+        self.say(s);
+        if let Some((e, _)) = &entry {
+            e.copy_into(&self.opts.out, |_| false)?;
+        }
+        Ok(entry)
     }
 
     /// 2. average: the template, registrations and median mask.
@@ -804,7 +827,7 @@ impl Runner<'_> {
                 })
             })
             .collect();
-        let (entry, s, secs) = self.population(Stage::Average, &key, |tmp| {
+        let entry = self.population(Stage::Average, &key, |tmp| {
             let st = super::average::AverageStudy {
                 subjects: Vec::new(),
                 input,
@@ -824,15 +847,10 @@ impl Runner<'_> {
                 failed: Vec::new(),
             })
         })?;
-        let Some((entry, info)) = entry else {
-            bail!("study `{}`: {}", study.name, s.summary);
-        };
+        let (entry, info) = entry.expect("a failed average is an error");
         for w in &info.warnings {
             tracing::warn!("{w}");
         }
-        self.rec.timings.push(timing("average", secs));
-        self.say(s);
-        entry.copy_into(&opts.out, |_| false)?;
         let needed = [Stage::Csa, Stage::Export]
             .iter()
             .any(|&s| self.target.mode(s) == Mode::Compute);
@@ -850,7 +868,6 @@ impl Runner<'_> {
         &mut self,
         prep: &PrepareOut,
         avg: &AverageOut,
-        mode: Mode,
     ) -> anyhow::Result<Vec<(String, String)>> {
         let study = self.study;
         let p = &study.params;
@@ -859,8 +876,7 @@ impl Runner<'_> {
             .json("csa", &p.csa)
             .json("skeleton", &p.skeleton)
             .finish();
-        debug_assert_eq!(mode, self.target.mode(Stage::Csa));
-        let (entry, s, secs) = self.population(Stage::Csa, &key, |tmp| {
+        let entry = self.population(Stage::Csa, &key, |tmp| {
             let (average, mean_ams_choana) = avg
                 .stack
                 .as_ref()
@@ -887,15 +903,7 @@ impl Runner<'_> {
                 failed: o.failed.clone(),
             })
         })?;
-        self.rec.timings.push(timing("csa", secs));
-        self.say(s);
-        match entry {
-            Some((e, info)) => {
-                e.copy_into(&self.opts.out, |_| false)?;
-                Ok(info.failed)
-            }
-            None => Ok(Vec::new()),
-        }
+        Ok(entry.map(|(_, info)| info.failed).unwrap_or_default())
     }
 
     /// 4. export of the average.
@@ -907,7 +915,7 @@ impl Runner<'_> {
             .text("study", &study.name)
             .json("surface", &p.surface)
             .finish();
-        let (entry, s, secs) = self.population(Stage::Export, &key, |tmp| {
+        self.population(Stage::Export, &key, |tmp| {
             let (average, mean_ams_choana) =
                 avg.stack.as_ref().context("the average's stack was not read")?;
             let o = super::export::export(
@@ -925,11 +933,6 @@ impl Runner<'_> {
                 ..Default::default()
             })
         })?;
-        self.rec.timings.push(timing("export", secs));
-        self.say(s);
-        if let Some((e, _)) = &entry {
-            e.copy_into(&self.opts.out, |_| false)?;
-        }
         Ok(())
     }
 
@@ -952,7 +955,7 @@ impl Runner<'_> {
             .text("subjects.csv", &super::cache::sha256_hex(&subjects_bytes))
             .json("shape", &shape_params)
             .finish();
-        let (entry, s, secs) = self.population(Stage::Shape, &key, |tmp| {
+        self.population(Stage::Shape, &key, |tmp| {
             let o = super::shape::run_to(out, tmp, None, &shape_params)?;
             Ok(StageInfo {
                 summary: super::shape::summary(&o)
@@ -962,11 +965,6 @@ impl Runner<'_> {
                 ..Default::default()
             })
         })?;
-        self.rec.timings.push(timing("shape", secs));
-        self.say(s);
-        if let Some((e, _)) = &entry {
-            e.copy_into(out, |_| false)?;
-        }
         Ok(())
     }
 

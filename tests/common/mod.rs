@@ -32,3 +32,30 @@ pub fn shared(rel: &str) -> Option<PathBuf> {
 pub fn bin() -> std::process::Command {
     std::process::Command::new(env!("CARGO_BIN_EXE_rhinomorph"))
 }
+
+/// A small synthetic study in `dir`: 4 phantom subjects S001–S004 (seed 5,
+/// 1 × 1 × 2 mm voxels) in `dir/data`, coarse slices (3 mm, 0.5 mm
+/// pixels), one λ and a coarse surface; the study file `dir/NAME.toml`.
+pub fn small_phantom_study(dir: &std::path::Path, name: &str) -> PathBuf {
+    let data = dir.join("data");
+    std::fs::write(dir.join("phantom.toml"), "spacing_mm = [1.0, 1.0, 2.0]\n").unwrap();
+    let st = bin()
+        .args(["-q", "phantom", "--n", "4", "--seed", "5", "--params"])
+        .arg(dir.join("phantom.toml"))
+        .arg("--out")
+        .arg(&data)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let mut toml = format!(
+        "name = \"{name}\"\nseed = 3\n[input]\nkind = \"labels\"\n\
+         [register]\nlambda = 10.0\nlambdas = [10.0]\n\
+         [slice]\nspacing_mm = 3.0\npixel_mm = 0.5\n[surface]\nfield_step = 2\n",
+    );
+    for id in ["S001", "S002", "S003", "S004"] {
+        toml += &format!("[[subjects]]\nfile = \"data/{id}_seg.nrrd\"\n");
+    }
+    let study = dir.join(format!("{name}.toml"));
+    std::fs::write(&study, toml).unwrap();
+    study
+}
