@@ -562,7 +562,7 @@ impl Runner<'_> {
         })
     }
 
-    /// 1. prepare: every subject (a map: one) through the cache.
+    /// Stage 1, prepare: every subject (a map: one) through the cache.
     fn prepare(&mut self, inputs: &Inputs, only: Option<usize>) -> anyhow::Result<PrepareOut> {
         let mode = self.target.mode(Stage::Prepare);
         let (study, opts, cache, input) = (self.study, self.opts, &self.cache, self.input);
@@ -791,7 +791,7 @@ impl Runner<'_> {
         Ok(entry)
     }
 
-    /// 2. average: the template, registrations and median mask.
+    /// Stage 2, average: the template, registrations and median mask.
     fn average(&mut self, prep: &PrepareOut) -> anyhow::Result<AverageOut> {
         let (study, opts, input) = (self.study, self.opts, self.input);
         let p = &study.params;
@@ -862,8 +862,8 @@ impl Runner<'_> {
         Ok(AverageOut { key, stack })
     }
 
-    /// 3. csa of the subjects and the average; the subjects it could not
-    /// measure, with the reason.
+    /// Stage 3, csa of the subjects and the average; the subjects it could
+    /// not measure, with the reason.
     fn csa(
         &mut self,
         prep: &PrepareOut,
@@ -906,7 +906,7 @@ impl Runner<'_> {
         Ok(entry.map(|(_, info)| info.failed).unwrap_or_default())
     }
 
-    /// 4. export of the average.
+    /// Stage 4, export of the average.
     fn export(&mut self, avg: &AverageOut) -> anyhow::Result<()> {
         let study = self.study;
         let p = &study.params;
@@ -936,7 +936,7 @@ impl Runner<'_> {
         Ok(())
     }
 
-    /// 5. shape statistics (reads tables/ of the output folder).
+    /// Stage 5, shape statistics (reads tables/ of the output folder).
     fn shape(&mut self, avg: &AverageOut, subjects_csv: &Path) -> anyhow::Result<()> {
         let study = self.study;
         let out = &self.opts.out;
