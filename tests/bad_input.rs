@@ -60,32 +60,10 @@ fn swap_sides(v: &Volume<i32>) -> Volume<i32> {
     w
 }
 
-fn phantom(dir: &Path, n: usize) -> std::path::PathBuf {
-    let data = dir.join("data");
-    std::fs::write(dir.join("phantom.toml"), "spacing_mm = [1.0, 1.0, 2.0]\n").unwrap();
-    let st = common::bin()
-        .args([
-            "-q",
-            "phantom",
-            "--n",
-            &n.to_string(),
-            "--seed",
-            "5",
-            "--params",
-        ])
-        .arg(dir.join("phantom.toml"))
-        .arg("--out")
-        .arg(&data)
-        .status()
-        .unwrap();
-    assert!(st.success());
-    data
-}
-
 #[test]
 fn side_check_finds_swapped_cavity_labels_from_the_anatomy() {
     let dir = tempfile::tempdir().unwrap();
-    let data = phantom(dir.path(), 1);
+    let data = common::phantom(dir.path(), 1);
     let v = labels(&data.join("S001_seg.nrrd"));
     let spec = LabelSpec::default();
     let c = rhinomorph::pipeline::prepare::side_check(&v, &spec).unwrap();
@@ -107,7 +85,7 @@ fn side_check_finds_swapped_cavity_labels_from_the_anatomy() {
 #[test]
 fn run_excludes_duplicate_subjects_and_fixes_swapped_sides() {
     let dir = tempfile::tempdir().unwrap();
-    let data = phantom(dir.path(), 3);
+    let data = common::phantom(dir.path(), 3);
     // S009: the bytes of S001 under another id; S004: S002 with 3 ↔ 4.
     std::fs::copy(data.join("S001_seg.nrrd"), data.join("S009_seg.nrrd")).unwrap();
     let swapped = swap_sides(&labels(&data.join("S002_seg.nrrd")));
@@ -164,7 +142,7 @@ fn run_excludes_duplicate_subjects_and_fixes_swapped_sides() {
 fn empty_and_missing_labels_are_listed() {
     use rhinomorph::prep::mask::{MaskParams, from_labels};
     let dir = tempfile::tempdir().unwrap();
-    let data = phantom(dir.path(), 1);
+    let data = common::phantom(dir.path(), 1);
     let v = labels(&data.join("S001_seg.nrrd"));
     let p = MaskParams::default();
     assert!(from_labels(&v, &p).is_ok());
@@ -309,7 +287,7 @@ fn all_27_nasalseg_cases_have_cavities_and_sinuses_on_their_sides() {
 #[test]
 fn landmarks_command_warns_of_swapped_sides_and_fix_sides_undoes_them() {
     let dir = tempfile::tempdir().unwrap();
-    let data = phantom(dir.path(), 1);
+    let data = common::phantom(dir.path(), 1);
     let good = data.join("S001_seg.nrrd");
     let bad = data.join("S001_swapped.nrrd");
     rhinomorph::io::write_volume(&bad, &AnyVolume::I32(swap_sides(&labels(&good)))).unwrap();

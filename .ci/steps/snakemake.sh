@@ -6,8 +6,9 @@
 # equal a plain `rhinomorph run` of the same study in another folder: every
 # file under tables/, figures/, meshes/ and stacks/ byte for byte, and
 # run.json but for what differs between any two runs (command, per-stage
-# timings and cache use, thread count). Then `rhinomorph run` into the
-# Snakemake folder must compute nothing. Prints the time of each part.
+# timings and cache use, thread count; index.html shows these too, so it
+# is not compared). Then `rhinomorph run` into the Snakemake folder must
+# compute nothing. Prints the time of each part.
 set -euo pipefail
 t0=$(date +%s)
 lap() { echo "--- $1: $(( $(date +%s) - t0 )) s"; }

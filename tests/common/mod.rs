@@ -33,20 +33,35 @@ pub fn bin() -> std::process::Command {
     std::process::Command::new(env!("CARGO_BIN_EXE_rhinomorph"))
 }
 
-/// A small synthetic study in `dir`: 4 phantom subjects S001–S004 (seed 5,
-/// 1 × 1 × 2 mm voxels) in `dir/data`, coarse slices (3 mm, 0.5 mm
-/// pixels), one λ and a coarse surface; the study file `dir/NAME.toml`.
-pub fn small_phantom_study(dir: &std::path::Path, name: &str) -> PathBuf {
+/// `n` phantom subjects S001… (seed 5, 1 × 1 × 2 mm voxels) in `dir/data`
+/// (returned), their parameters in `dir/phantom.toml`.
+pub fn phantom(dir: &std::path::Path, n: usize) -> PathBuf {
     let data = dir.join("data");
     std::fs::write(dir.join("phantom.toml"), "spacing_mm = [1.0, 1.0, 2.0]\n").unwrap();
     let st = bin()
-        .args(["-q", "phantom", "--n", "4", "--seed", "5", "--params"])
+        .args([
+            "-q",
+            "phantom",
+            "--n",
+            &n.to_string(),
+            "--seed",
+            "5",
+            "--params",
+        ])
         .arg(dir.join("phantom.toml"))
         .arg("--out")
         .arg(&data)
         .status()
         .unwrap();
     assert!(st.success());
+    data
+}
+
+/// A small synthetic study in `dir`: 4 phantom subjects S001–S004 (seed 5,
+/// 1 × 1 × 2 mm voxels) in `dir/data`, coarse slices (3 mm, 0.5 mm
+/// pixels), one λ and a coarse surface; the study file `dir/NAME.toml`.
+pub fn small_phantom_study(dir: &std::path::Path, name: &str) -> PathBuf {
+    phantom(dir, 4);
     let mut toml = format!(
         "name = \"{name}\"\nseed = 3\n[input]\nkind = \"labels\"\n\
          [register]\nlambda = 10.0\nlambdas = [10.0]\n\
