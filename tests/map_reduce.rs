@@ -103,12 +103,10 @@ fn entries(out: &Path, stage: &str) -> usize {
 }
 
 #[test]
-fn map_reduce_then_run_is_all_cached_and_identical_to_a_plain_run() {
+fn list_subjects_prints_the_ids_and_an_unknown_id_is_refused_with_the_valid_ones() {
     let dir = scratch();
     let study = common::small_phantom_study(dir.path(), "mr");
-    let mr = dir.path().join("mr");
-    let plain = dir.path().join("plain");
-
+    let out = dir.path().join("out");
     // The ids, one per line, for a Snakefile.
     let o = common::bin()
         .args(["map", "--list-subjects"])
@@ -120,15 +118,26 @@ fn map_reduce_then_run_is_all_cached_and_identical_to_a_plain_run() {
         String::from_utf8_lossy(&o.stdout),
         "S001\nS002\nS003\nS004\n"
     );
-
-    // An unknown id: the error lists the valid ones, nothing is written.
+    // An unknown id: the error lists the valid ones, nothing is computed.
     let err = failed(
-        call(&["map", "prepare", "--subject", "S009"], &study, Some(&mr)),
+        call(&["map", "prepare", "--subject", "S009"], &study, Some(&out)),
         "map S009",
     );
-    assert!(err.contains("no subject `S009`"), "{err}");
-    assert!(err.contains("S001, S002, S003, S004"), "{err}");
-    assert_eq!(entries(&mr, "prepare"), 0);
+    assert!(err.contains("study `mr` has no subject `S009`"), "{err}");
+    assert!(
+        err.contains("its 4 subject ids are: S001, S002, S003, S004"),
+        "{err}"
+    );
+    assert_eq!(entries(&out, "prepare"), 0);
+    assert!(!out.join("cache/done").exists());
+}
+
+#[test]
+fn map_reduce_then_run_is_all_cached_and_identical_to_a_plain_run() {
+    let dir = scratch();
+    let study = common::small_phantom_study(dir.path(), "mr");
+    let mr = dir.path().join("mr");
+    let plain = dir.path().join("plain");
 
     // Three of four maps: the average refuses, naming S003 and its map.
     for id in ["S001", "S002", "S004"] {
