@@ -35,7 +35,10 @@
 //! [`MapReduceError::NotCached`], which names what is missing and the
 //! command that makes it, instead of computing it; [`Stage::Report`]
 //! computes nothing and writes the output folder, `run.json` and the
-//! report page as `run` does. The keys are `run`'s, so after every map and
+//! report page as `run` does. A map or reduce copies into the output
+//! folder only what it computes (`reduce shape`, which reads the average's
+//! tables there, and `reduce report` copy all they read), so the folder is
+//! whole after `reduce report`. The keys are `run`'s, so after every map and
 //! reduce `run` finds everything cached. Each map or reduce writes a
 //! marker ([`marker_path`]) for the engine's dependency graph. A reduce's
 //! own stage that fails is an error (`run` reports it and goes on); a
@@ -732,7 +735,7 @@ impl Runner<'_> {
             );
         }
         // The subjects' stacks in the output layout (stacks/subjects/<id>.nrrd).
-        for (_, pr) in &prepared {
+        for (_, pr) in prepared.iter().filter(|_| self.copies(Stage::Prepare)) {
             let bytes = std::fs::read(&pr.stack_path)
                 .with_context(|| format!("reading {}", pr.stack_path.display()))?;
             crate::io::atomic::write_bytes(
@@ -785,10 +788,21 @@ impl Runner<'_> {
         }
         self.rec.timings.push(timing(stage.name(), secs));
         self.say(s);
-        if let Some((e, _)) = &entry {
+        if let Some((e, _)) = entry.as_ref().filter(|_| self.copies(stage)) {
             e.copy_into(&self.opts.out, |_| false)?;
         }
         Ok(entry)
+    }
+
+    /// Whether `stage`'s outputs are copied into the output folder: by the
+    /// stage that computes them, and by `run`, `reduce shape` (which reads
+    /// the average's tables there) and `reduce report` for every stage.
+    fn copies(&self, stage: Stage) -> bool {
+        self.target.mode(stage) == Mode::Compute
+            || matches!(
+                self.target,
+                Target::Run | Target::Reduce(Stage::Shape | Stage::Report)
+            )
     }
 
     /// Stage 2, average: the template, registrations and median mask.
