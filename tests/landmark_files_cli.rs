@@ -188,3 +188,75 @@ fn bad_user_landmarks_are_refused_with_the_values() {
         "{err}"
     );
 }
+
+/// The study's per-subject `landmarks = FILE` is what `run` (here its
+/// per-subject stage, `map prepare`) aligns with: the automatic landmarks
+/// written with `landmarks --out`, AMS moved 4 mm posterior as a user
+/// correcting it in Slicer would, give the stack the corrected AMS–choana
+/// distance; without the file, the automatic one.
+#[test]
+fn a_studys_landmark_file_replaces_the_automatic_landmarks() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = common::phantom(dir.path(), 2);
+    let seg = data.join("S001_seg.nrrd");
+    let mrk = dir.path().join("S001.mrk.json");
+    let auto = json_of(&run(&["landmarks", seg.to_str().unwrap(), "--json"]));
+    let (ams, choana) = (arr(&auto["ams"]), arr(&auto["choana"]));
+    let out = run(&[
+        "-q",
+        "landmarks",
+        seg.to_str().unwrap(),
+        "--out",
+        mrk.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut set = lmio::read_markups_json(&mrk).unwrap();
+    for l in &mut set.landmarks {
+        if l.name == "AMS" {
+            l.position = rhinomorph::frame::LpsPoint::new(ams[0], ams[1] + 4.0, ams[2]);
+        }
+    }
+    lmio::write_markups_json(&mrk, &set).unwrap();
+    let dist = |a: [f64; 3]| {
+        ((a[0] - choana[0]).powi(2) + (a[1] - choana[1]).powi(2) + (a[2] - choana[2]).powi(2))
+            .sqrt()
+    };
+    for (name, with_file, want) in [
+        ("auto", false, dist(ams)),
+        ("user", true, dist([ams[0], ams[1] + 4.0, ams[2]])),
+    ] {
+        let mut toml = format!("name = \"{name}\"\n[input]\nkind = \"labels\"\n");
+        toml += "[[subjects]]\nfile = \"data/S001_seg.nrrd\"\n";
+        if with_file {
+            toml += "landmarks = \"S001.mrk.json\"\n";
+        }
+        toml += "[[subjects]]\nfile = \"data/S002_seg.nrrd\"\n";
+        let study = dir.path().join(format!("{name}.toml"));
+        std::fs::write(&study, toml).unwrap();
+        let o = dir.path().join(format!("out-{name}"));
+        let st = common::bin()
+            .args(["-q", "map", "prepare", "--subject", "S001"])
+            .arg(&study)
+            .arg("--out")
+            .arg(&o)
+            .output()
+            .unwrap();
+        assert!(
+            st.status.success(),
+            "{}",
+            String::from_utf8_lossy(&st.stderr)
+        );
+        let (_, got) =
+            rhinomorph::pipeline::prepare::read_stack_scaled(&o.join("stacks/subjects/S001.nrrd"))
+                .unwrap();
+        assert!(
+            (got - want).abs() < 1e-6,
+            "{name}: AMS–choana {got} mm, want {want} mm"
+        );
+    }
+    assert!(dist([ams[0], ams[1] + 4.0, ams[2]]) < dist(ams) - 3.0);
+}

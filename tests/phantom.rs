@@ -359,7 +359,7 @@ fn cli_writes_the_cohort_and_refuses_bad_specs() {
     }
     let csv = std::fs::read_to_string(dir.path().join("groups.csv")).unwrap();
     assert!(
-        csv.starts_with("subject,group,ams_choana_mm,septal_deviation_mm"),
+        csv.starts_with("subject,group,true_ams_choana_mm,septal_deviation_mm"),
         "{csv}"
     );
     assert!(csv.contains("S002,B,"));

@@ -390,3 +390,15 @@ fn the_demo_study_file_explains_that_only_demo_reads_a_generator() {
         "{e}"
     );
 }
+
+#[test]
+fn the_phantom_groups_table_can_be_a_studys_groups_file() {
+    // `rhinomorph phantom` writes groups.csv with `subject`, `group` and
+    // these columns; none may be one a run writes itself.
+    for c in rhinomorph::phantom::cohort::COVARIATES {
+        assert!(
+            !rhinomorph::study::RESERVED_COLUMNS.contains(&c),
+            "phantom column `{c}`"
+        );
+    }
+}

@@ -180,8 +180,11 @@ pub fn generate_and_write(
 }
 
 /// Names of the covariate columns, after `subject` and `group`.
+/// The true size is `true_ams_choana_mm`: `ams_choana_mm` is the column a
+/// run measures itself (`tables/subjects.csv`), so a study can read this
+/// table as its groups file.
 pub const COVARIATES: [&str; 7] = [
-    "ams_choana_mm",
+    "true_ams_choana_mm",
     "septal_deviation_mm",
     "nasal_cycle_asymmetry",
     "passage_width_scale",
@@ -203,7 +206,7 @@ pub fn covariates_table(name: &str, subjects: &[Written]) -> Table {
 }
 
 /// Adds `group` and the [`COVARIATES`] columns to `table` (without
-/// `ams_choana_mm` when `with_size` is false).
+/// `true_ams_choana_mm` when `with_size` is false).
 pub fn with_covariates(table: Table, subjects: &[Written], with_size: bool) -> Table {
     let t = |f: &dyn Fn(&Truth) -> f64| subjects.iter().map(|w| f(&w.truth)).collect::<Vec<f64>>();
     let mut table = table.with(
@@ -214,7 +217,7 @@ pub fn with_covariates(table: Table, subjects: &[Written], with_size: bool) -> T
             .collect::<Vec<_>>(),
     );
     if with_size {
-        table = table.with("ams_choana_mm", t(&|x| x.ams_choana_mm));
+        table = table.with("true_ams_choana_mm", t(&|x| x.ams_choana_mm));
     }
     table
         .with(

@@ -229,12 +229,16 @@ pub fn prepare(
         limits,
         truth_passages,
         false,
+        None,
     )
 }
 
 /// [`prepare`], and with `fix_sides` a label map whose right and left
 /// cavities look swapped ([`side_check`]) is read with the two swapped.
-/// Either way the evidence is in [`Prepared::warnings`].
+/// Either way the evidence is in [`Prepared::warnings`]. With
+/// `landmarks_file` (the study's per-subject `landmarks = FILE`, e.g. the
+/// automatic ones corrected in 3D Slicer) AMS, choana and, when the file
+/// has it, the mid-sagittal plane come from the file ([`user_landmarks`]).
 #[allow(clippy::too_many_arguments)]
 pub fn prepare_with(
     id: &str,
@@ -246,6 +250,7 @@ pub fn prepare_with(
     limits: &ReadLimits,
     truth_passages: Option<&Path>,
     fix_sides: bool,
+    landmarks_file: Option<&Path>,
 ) -> anyhow::Result<Prepared> {
     let vol = io::read_volume(path, limits)?;
     let mut warnings = Vec::new();
@@ -269,6 +274,10 @@ pub fn prepare_with(
             (m, lm)
         }
         Input::Ct { hu_threshold, ams } => ct_mask(&vol, hu_threshold, ams, path)?,
+    };
+    let lm = match landmarks_file {
+        Some(f) => user_landmarks(f, id, &m, &lm)?,
+        None => lm,
     };
     let a = Alignment::from_landmarks(&lm, crate::align::transform::NORMALISED_AMS_CHOANA_MM)
         .with_context(|| path.display().to_string())?;
@@ -306,6 +315,25 @@ pub fn prepare_with(
         truth_path,
         warnings,
     })
+}
+
+/// The landmarks of subject `id` from a user's file (`.mrk.json`, `.fcsv`
+/// or CSV; see [`crate::cli::landmark_file::read_user`]), the plane taken
+/// from `automatic` when the file has none, checked like the automatic
+/// ones (inside the volume, AMS anterior of the choana, ≥ 20 mm apart).
+pub fn user_landmarks(
+    file: &Path,
+    id: &str,
+    mask: &crate::prep::AirwayMask,
+    automatic: &crate::align::Landmarks,
+) -> anyhow::Result<crate::align::Landmarks> {
+    let lm =
+        crate::cli::landmark_file::read_user(file, id)?.with_plane(|| Ok(automatic.midsagittal))?;
+    let what = || format!("{}: landmarks of subject {id}", file.display());
+    landmarks::check_inside(&lm, &mask.classes.geometry, mask.classes.sizes())
+        .with_context(what)?;
+    landmarks::lm_check(&lm).with_context(what)?;
+    Ok(lm)
 }
 
 /// The airway of a CT in HU (`mask::from_ct`: air below `hu_threshold`,

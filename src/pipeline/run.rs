@@ -1,10 +1,12 @@
 //! `rhinomorph run`: every stage of a study, in order, with a cache.
 //!
 //! 1. **prepare** (per subject, in parallel): mask → landmarks → alignment →
-//!    slice stack → labelled skeletons ([`super::prepare`]). Cached per
-//!    subject, keyed by the input file's bytes (and the ground-truth file's,
-//!    for the synthetic cohort) + the input kind + `[prep]`, `[slice]`,
-//!    `[skeleton]`. A subject that fails is cached as a failure too (its
+//!    slice stack → labelled skeletons ([`super::prepare`]); a subject's
+//!    `landmarks = FILE` (e.g. corrected in 3D Slicer) replaces the automatic
+//!    landmarks. Cached per subject, keyed by the input file's bytes (and the
+//!    ground-truth file's, for the synthetic cohort; the landmark file's when
+//!    given) + the input kind + `[prep]`, `[slice]`, `[skeleton]`. A subject
+//!    that fails is cached as a failure too (its
 //!    reason), marked `failed` in `tables/subjects.csv` and left out of
 //!    everything after.
 //! 2. **average** ([`super::average::run_prepared`]), keyed by the prepare
@@ -584,7 +586,14 @@ impl Runner<'_> {
                     return (String::new(), PrepareResult::Error(why.clone()));
                 }
                 let (h, truth) = inputs.hashes[i].as_ref().expect("hashed");
-                let key = KeyBuilder::new("prepare")
+                let landmarks = match &s.landmarks {
+                    Some(f) => match hash_file(f) {
+                        Ok(lh) => lh.sha256,
+                        Err(e) => return (String::new(), PrepareResult::Error(format!("{e:#}"))),
+                    },
+                    None => String::new(),
+                };
+                let mut key = KeyBuilder::new("prepare")
                     .text("id", &s.id)
                     .text("input", &h.sha256)
                     .text("truth", truth.as_deref().unwrap_or(""))
@@ -592,13 +601,18 @@ impl Runner<'_> {
                     .json("prep", &p.prep)
                     .json("slice", &p.slice)
                     .json("skeleton", &p.skeleton)
-                    .text("fix_sides", if opts.fix_sides { "yes" } else { "" })
-                    .finish();
+                    .text("fix_sides", if opts.fix_sides { "yes" } else { "" });
+                // Only when given, so that keys without a file are unchanged.
+                if !landmarks.is_empty() {
+                    key = key.text("landmarks", &landmarks);
+                }
+                let key = key.finish();
                 let r = prepare_cached(
                     cache,
                     &key,
                     &s.id,
                     &s.files[0],
+                    s.landmarks.as_deref(),
                     input,
                     study,
                     opts,
@@ -1143,6 +1157,7 @@ fn prepare_cached(
     key: &str,
     id: &str,
     file: &Path,
+    landmarks: Option<&Path>,
     input: Input,
     study: &Study,
     opts: &RunOptions,
@@ -1183,6 +1198,7 @@ fn prepare_cached(
             &opts.limits,
             opts.truth_passages.get(id).map(PathBuf::as_path),
             opts.fix_sides,
+            landmarks,
         ) {
             Ok(p) => {
                 std::fs::rename(&p.stack_path, tmp.join("stack.nrrd"))?;
