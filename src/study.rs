@@ -15,6 +15,7 @@
 //! labels = [3, 4, 5]             # right cavity, left cavity, nasopharynx (kind = labels)
 //! # hu_threshold = -400          # kind = ct
 //! # ams = "bone"                 # kind = ct: AMS from bone (default) or "floor" (the label surrogate)
+//! # drop_sinuses = false         # kind = ct: true drops the paranasal sinuses from the mask
 //!
 //! [[subjects]]
 //! file = "data/P001_seg.nrrd"    # id = file name up to its first `_` or `.` → P001
@@ -192,6 +193,12 @@ pub enum InputKind {
         hu_threshold: f64,
         /// Where the AMS comes from (`ams = "bone"` default, or `"floor"`).
         ams: crate::align::ct::CtAms,
+        /// `drop_sinuses = true`: drop the paranasal sinuses from the mask
+        /// ([`crate::prep::mask::drop_chambers`]); default false (the
+        /// paper's mask, sinuses with open ostia stay in). Not serialised
+        /// when false, so the cache keys of existing CT studies stay.
+        #[serde(skip_serializing_if = "std::ops::Not::not")]
+        drop_sinuses: bool,
     },
     /// Surface meshes of the airway.
     Mesh,
@@ -505,6 +512,7 @@ struct InputToml {
     labels: Option<Spanned<Vec<i64>>>,
     hu_threshold: Option<Spanned<f64>>,
     ams: Option<Spanned<crate::align::ct::CtAms>>,
+    drop_sinuses: Option<Spanned<bool>>,
 }
 
 #[derive(Deserialize)]
@@ -650,6 +658,9 @@ impl Study {
             if let Some(a) = &input.ams {
                 return Err(cx.err(a.span(), "`ams` is only for `kind = \"ct\"`"));
             }
+            if let Some(d) = &input.drop_sinuses {
+                return Err(cx.err(d.span(), "`drop_sinuses` is only for `kind = \"ct\"`"));
+            }
         }
         let prep_hu_given = prep_span.is_some()
             && text
@@ -692,6 +703,7 @@ impl Study {
                 InputKind::Ct {
                     hu_threshold: hu,
                     ams: input.ams.as_ref().map(|a| *a.get_ref()).unwrap_or_default(),
+                    drop_sinuses: input.drop_sinuses.as_ref().is_some_and(|d| *d.get_ref()),
                 }
             }
             KindName::Mesh => InputKind::Mesh,
@@ -816,6 +828,7 @@ impl Study {
             KindName::Ct => InputKind::Ct {
                 hu_threshold: params.prep.hu_threshold,
                 ams: Default::default(),
+                drop_sinuses: false,
             },
             KindName::Mesh => InputKind::Mesh,
         };

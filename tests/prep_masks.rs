@@ -7,7 +7,7 @@ use rayon::prelude::*;
 use rhinomorph::io::{self, ReadLimits};
 use rhinomorph::prep::PrepError;
 use rhinomorph::prep::mask::{self, MaskParams};
-use rhinomorph::prep::score::score_ct_case;
+use rhinomorph::prep::score::{score_ct_case, score_sinus_case};
 use rhinomorph::volume::Volume;
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -75,6 +75,78 @@ fn ct_outside_air_is_removed_and_the_cavity_kept_on_all_nine_cases() {
         kept >= 0.99 && removed >= 0.99,
         "medians kept {kept}, removed {removed}"
     );
+}
+
+/// `drop_sinuses` (issue 5's option, issue 12's CT study): per case the
+/// share of label 3+4 air kept, of label 1+2 air removed, and the extra air
+/// left (mm³; labels 1/2 and unlabelled air > 2 mm from labels 3–5).
+/// Measured (session 7): without the option kept 99.3–100 %, removed 0 %
+/// (76 % on P074), extra 19.7–77.2 mL (median 50.4); with it kept
+/// 98.8–99.9 %, removed 92.8–100 % (median 99.9 %), extra 3.6–30.0 mL
+/// (median 9.5).
+#[test]
+fn ct_drop_sinuses_removes_the_maxillary_sinuses_and_keeps_the_cavity() {
+    let Some(root) = common::shared("data/nasalseg") else {
+        return;
+    };
+    let ids = [
+        "P001", "P016", "P029", "P044", "P059", "P074", "P092", "P105", "P119",
+    ];
+    let params = MaskParams {
+        drop_sinuses: true,
+        ..Default::default()
+    };
+    let scores: Vec<(String, f64, f64, f64, f64)> = ids
+        .par_iter()
+        .map(|id| {
+            let ct = io::read_volume(
+                root.join(format!("ct/{id}_img.nrrd")),
+                &ReadLimits::default(),
+            )
+            .unwrap()
+            .to_f64();
+            let ct = Volume {
+                data: ct.data.mapv(|v| v as f32),
+                geometry: ct.geometry,
+            };
+            let labels = io::read_volume(
+                root.join(format!("labels/{id}_seg.nrrd")),
+                &ReadLimits::default(),
+            )
+            .unwrap()
+            .to_labels()
+            .unwrap();
+            let (m, _) = mask::from_ct(&ct, &params).unwrap();
+            let before = score_sinus_case(&ct, &labels, &m, &params);
+            let (d, _) = rhinomorph::align::ct::drop_sinuses(&m, &params).unwrap();
+            let s = score_sinus_case(&ct, &labels, &d, &params);
+            eprintln!(
+                "{id}: kept {:.2} % (before {:.2} %), sinus removed {:.2} % (before {:.2} %), extra {:.0} mm³ (before {:.0} mm³)",
+                100.0 * s.kept,
+                100.0 * before.kept,
+                100.0 * s.removed_sinus,
+                100.0 * before.removed_sinus,
+                s.extra_mm3,
+                before.extra_mm3
+            );
+            (id.to_string(), s.kept, s.removed_sinus, s.extra_mm3, before.extra_mm3)
+        })
+        .collect();
+    for (id, k, r, e, e0) in &scores {
+        assert!(*k >= 0.98, "{id}: kept {k}");
+        assert!(*r >= 0.90, "{id}: sinus removed {r}");
+        assert!(*e <= 0.6 * e0, "{id}: extra {e} mm³ of {e0}");
+    }
+    let removed = median(scores.iter().map(|s| s.2).collect());
+    let extra = median(scores.iter().map(|s| s.3).collect());
+    let kept = median(scores.iter().map(|s| s.1).collect());
+    eprintln!(
+        "median kept {:.2} %, sinus removed {:.2} %, extra {extra:.0} mm³",
+        100.0 * kept,
+        100.0 * removed
+    );
+    assert!(kept >= 0.99 && removed >= 0.99, "{kept} {removed}");
+    assert!(extra <= 12_000.0, "median extra {extra} mm³");
 }
 
 #[test]

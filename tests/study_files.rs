@@ -251,6 +251,7 @@ fn ct_threshold_is_given_once() {
         InputKind::Ct {
             hu_threshold: -300.0,
             ams: CtAms::Bone,
+            drop_sinuses: false,
         }
     );
     assert_eq!(s.params.prep.hu_threshold, -300.0);
@@ -263,6 +264,7 @@ fn ct_threshold_is_given_once() {
         InputKind::Ct {
             hu_threshold: -400.0,
             ams: CtAms::Bone,
+            drop_sinuses: false,
         }
     );
     let (_, s) = fx.study(
@@ -274,6 +276,7 @@ fn ct_threshold_is_given_once() {
         InputKind::Ct {
             hu_threshold: -400.0,
             ams: CtAms::Floor,
+            drop_sinuses: false,
         }
     );
     let (_, r) = fx.study(

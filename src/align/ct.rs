@@ -146,6 +146,34 @@ pub enum CtAms {
     Floor,
 }
 
+/// The `drop_sinuses` option: the CT air mask without the air chambers
+/// behind narrow necks ([`crate::prep::mask::drop_chambers`]), the room kept
+/// being the one nearest the choana of the undropped mask
+/// ([`air::plane_and_choana`]: the nasopharynx).
+pub fn drop_sinuses(
+    mask: &AirwayMask,
+    params: &crate::prep::MaskParams,
+) -> Result<(AirwayMask, crate::prep::mask::ChamberReport), crate::prep::PrepError> {
+    let choana = match air::plane_and_choana(mask) {
+        Ok((_, _, ch, _)) => ch,
+        // Without a choana the room nearest the centre of the air is kept.
+        Err(_) => {
+            let g = mask.classes.geometry;
+            let (mut s, mut n) = (Vector3::zeros(), 0.0f64);
+            for ((i, j, k), &v) in mask.classes.data.indexed_iter() {
+                if v != 0 {
+                    s += g
+                        .index_to_world(Vector3::new(i as f64, j as f64, k as f64))
+                        .mm;
+                    n += 1.0;
+                }
+            }
+            s / n.max(1.0)
+        }
+    };
+    crate::prep::mask::drop_chambers(mask, choana, params)
+}
+
 /// [`from_ct`] with the AMS taken as `ams` says.
 pub fn from_ct_with(
     ct: &Volume<f32>,

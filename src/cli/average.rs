@@ -29,9 +29,14 @@ pub fn from_study(study: &Study, out: &Path, global: &GlobalArgs) -> anyhow::Res
             nasopharynx: labels.nasopharynx,
             sinuses: labels.sinuses,
         }),
-        InputKind::Ct { hu_threshold, ams } => Input::Ct {
+        InputKind::Ct {
+            hu_threshold,
+            ams,
+            drop_sinuses,
+        } => Input::Ct {
             hu_threshold: *hu_threshold,
             ams: *ams,
+            drop_sinuses: *drop_sinuses,
         },
         InputKind::Mesh => anyhow::bail!("the average does not read mesh inputs yet"),
     };

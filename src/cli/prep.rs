@@ -43,6 +43,10 @@ pub struct InputArgs {
     /// Air threshold in HU (CT input).
     #[arg(long, default_value_t = -400.0, allow_negative_numbers = true)]
     pub threshold: f64,
+    /// Drop the paranasal sinuses (air chambers behind a neck narrower than
+    /// a 6 mm ball) from a CT's mask; by default they stay in.
+    #[arg(long)]
+    pub drop_sinuses: bool,
     /// Landmarks from this file (.mrk.json, .fcsv, .csv; names `AMS`,
     /// `choana`, optionally `midsagittal` + `midsagittal_left`) instead of
     /// finding them automatically — e.g. a file written by `landmarks --out`
@@ -228,7 +232,7 @@ impl InputArgs {
                     data: f.data.mapv(|v| v as f32),
                     geometry: f.geometry,
                 };
-                let (m, r) = mask::from_ct(&ct, &params).with_context(|| ctx(&self.input))?;
+                let (mut m, r) = mask::from_ct(&ct, &params).with_context(|| ctx(&self.input))?;
                 tracing::info!(
                     "{}: {} air voxels, {} removed as outside air, {} kept",
                     ctx(&self.input),
@@ -236,6 +240,18 @@ impl InputArgs {
                     r.removed_voxels,
                     r.kept_voxels
                 );
+                if self.drop_sinuses {
+                    let (d, r) = crate::align::ct::drop_sinuses(&m, &params)
+                        .with_context(|| format!("{}: dropping the sinuses", ctx(&self.input)))?;
+                    tracing::info!(
+                        "{}: {} sinus chambers dropped, {} of {} voxels kept",
+                        ctx(&self.input),
+                        r.chambers,
+                        r.kept_voxels,
+                        r.before_voxels
+                    );
+                    m = d;
+                }
                 Ok(Loaded {
                     mask: m,
                     ct: Some(ct),

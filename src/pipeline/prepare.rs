@@ -24,6 +24,8 @@ pub enum Input {
         hu_threshold: f64,
         /// Where the AMS comes from.
         ams: crate::align::ct::CtAms,
+        /// Drop the sinuses ([`crate::align::ct::drop_sinuses`]).
+        drop_sinuses: bool,
     },
 }
 
@@ -268,7 +270,11 @@ pub fn prepare_with(
             let lm = landmarks::from_label_mask(&m).with_context(|| path.display().to_string())?;
             (m, lm)
         }
-        Input::Ct { hu_threshold, ams } => ct_mask(&vol, hu_threshold, ams, path)?,
+        Input::Ct {
+            hu_threshold,
+            ams,
+            drop_sinuses,
+        } => ct_mask(&vol, hu_threshold, ams, drop_sinuses, path)?,
     };
     let a = Alignment::from_landmarks(&lm, crate::align::transform::NORMALISED_AMS_CHOANA_MM)
         .with_context(|| path.display().to_string())?;
@@ -311,11 +317,14 @@ pub fn prepare_with(
 /// The airway of a CT in HU (`mask::from_ct`: air below `hu_threshold`,
 /// outside air removed) split into right / left by the mid-sagittal plane,
 /// and its automatic CT landmarks (`align::ct::from_ct`: septum plane and
-/// choana from the air, AMS at the front tip of the palate bone).
+/// choana from the air, AMS at the front tip of the palate bone). With
+/// `drop_sinuses` the sinuses are dropped first
+/// ([`crate::align::ct::drop_sinuses`]) and the landmarks found on what remains.
 fn ct_mask(
     vol: &AnyVolume,
     hu_threshold: f64,
     ams: crate::align::ct::CtAms,
+    drop_sinuses: bool,
     path: &Path,
 ) -> anyhow::Result<(crate::prep::AirwayMask, crate::align::Landmarks)> {
     let f = vol.to_f64();
@@ -327,7 +336,12 @@ fn ct_mask(
         hu_threshold,
         ..Default::default()
     };
-    let (m, _) = mask::from_ct(&ct, &p).with_context(|| path.display().to_string())?;
+    let (mut m, _) = mask::from_ct(&ct, &p).with_context(|| path.display().to_string())?;
+    if drop_sinuses {
+        m = crate::align::ct::drop_sinuses(&m, &p)
+            .with_context(|| format!("{}: dropping the sinuses", path.display()))?
+            .0;
+    }
     let lm = crate::align::ct::from_ct_with(&ct, &m, ams)
         .with_context(|| format!("{}: automatic CT landmarks", path.display()))?;
     let pl = &lm.midsagittal;

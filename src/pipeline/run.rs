@@ -122,9 +122,14 @@ pub fn input_of(study: &Study) -> anyhow::Result<Input> {
             nasopharynx: labels.nasopharynx,
             sinuses: labels.sinuses,
         }),
-        InputKind::Ct { hu_threshold, ams } => Input::Ct {
+        InputKind::Ct {
+            hu_threshold,
+            ams,
+            drop_sinuses,
+        } => Input::Ct {
             hu_threshold: *hu_threshold,
             ams: *ams,
+            drop_sinuses: *drop_sinuses,
         },
         InputKind::Mesh => bail!("`run` does not read mesh inputs yet (kind = \"mesh\")"),
     })

@@ -131,6 +131,22 @@ pub struct MaskParams {
     pub min_component_mm3: f64,
     /// Cavity component rule (CT input).
     pub seed: CavitySeed,
+    /// Drop the paranasal sinuses (air chambers behind a narrow neck) from
+    /// the CT mask; see [`drop_chambers`]. Off by default (the paper's
+    /// mask): sinuses whose ostia are open stay in.
+    pub drop_sinuses: bool,
+    /// `drop_sinuses`: diameter (mm) of the ball that defines a chamber: the
+    /// chamber's core is where such a ball fits, and the ball cannot pass
+    /// its neck (ostium) into the nasal airway.
+    pub sinus_neck_mm: f64,
+    /// `drop_sinuses`: a core smaller than this (mm³ of ball centres) is not
+    /// a chamber (wide spots of the vestibule and cavity: ≤ 420 mm³ on the
+    /// NasalSeg CT cases; the maxillary and most sphenoid sinuses ≥ 1000 mm³).
+    pub sinus_min_core_mm3: f64,
+    /// `drop_sinuses`: the removed chambers are grown by this much (mm)
+    /// inside the air, to sever the wall corners and the ostium's mouth
+    /// that the balls do not reach.
+    pub sinus_growth_mm: f64,
 }
 
 impl Default for MaskParams {
@@ -143,6 +159,10 @@ impl Default for MaskParams {
             restore_mm: 3.0,
             min_component_mm3: 20.0,
             seed: CavitySeed::Largest,
+            drop_sinuses: false,
+            sinus_neck_mm: 6.0,
+            sinus_min_core_mm3: 500.0,
+            sinus_growth_mm: 1.0,
         }
     }
 }
@@ -170,6 +190,24 @@ impl MaskParams {
             return bad(
                 "min_component_mm3",
                 format!("{} must be ≥ 0", self.min_component_mm3),
+            );
+        }
+        if !(self.sinus_neck_mm.is_finite() && self.sinus_neck_mm > 0.0) {
+            return bad(
+                "sinus_neck_mm",
+                format!("{} must be > 0", self.sinus_neck_mm),
+            );
+        }
+        if !(self.sinus_min_core_mm3.is_finite() && self.sinus_min_core_mm3 >= 0.0) {
+            return bad(
+                "sinus_min_core_mm3",
+                format!("{} must be ≥ 0", self.sinus_min_core_mm3),
+            );
+        }
+        if !(self.sinus_growth_mm.is_finite() && self.sinus_growth_mm >= 0.0) {
+            return bad(
+                "sinus_growth_mm",
+                format!("{} must be ≥ 0", self.sinus_growth_mm),
             );
         }
         let l = self.labels;
@@ -368,4 +406,201 @@ pub fn from_ct(
             anterior_face: face,
         },
     ))
+}
+
+/// What [`drop_chambers`] did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChamberReport {
+    /// Chambers dropped.
+    pub chambers: usize,
+    /// Voxels in the mask before.
+    pub before_voxels: usize,
+    /// Voxels in the mask after.
+    pub kept_voxels: usize,
+    /// Voxels of the mask inside the removed (grown) chambers.
+    pub removed_voxels: usize,
+    /// The largest piece (voxels) that fell off with the chambers: air
+    /// neither removed nor kept (the chambers' corners, cells behind them).
+    pub largest_severed_voxels: usize,
+}
+
+/// Drops the air chambers that hang off the nasal airway behind a narrow
+/// neck — the paranasal sinuses behind their ostia — from an airway mask
+/// (the `drop_sinuses` option of the CT mask).
+///
+/// A ball of diameter `sinus_neck_mm` (6 mm) fits in a sinus but cannot
+/// pass its ostium (a few mm), nor most of the nasal passages (slits of
+/// 1–4 mm). With the exact EDT of the mask's complement: the **cores**
+/// (centres of those balls, EDT ≥ radius) fall apart into separate 26-connected
+/// components, one per room. The component nearest `seed` (LPS mm; the
+/// pipeline gives the choana, whose room is the nasopharynx, joined to the
+/// cavities by the wide choanae) is the airway's own and is kept, and so
+/// are cores smaller than `sinus_min_core_mm3` (wide spots of the vestibule
+/// and the cavity, which are not behind an ostium but between two slits).
+/// Every other core is a chamber: its balls (the opening of the chamber) grown
+/// by `sinus_growth_mm` are removed, and of the rest the 6-connected
+/// component holding most of the seed room is kept (the chambers' corners
+/// and ostium mouths fall off with the other pieces).
+///
+/// Measured on the 9 NasalSeg CT cases (`examples/ct_extra_air.rs`, cores at
+/// 6 mm): the maxillary sinuses' cores are separate components holding only
+/// label 1 or 2, the sphenoid's only unlabelled air, the nasopharynx's label 5
+/// (and a little of 3/4); wide spots of the cavity are 50–420 mm³.
+pub fn drop_chambers(
+    mask: &AirwayMask,
+    seed: nalgebra::Vector3<f64>,
+    params: &MaskParams,
+) -> Result<(AirwayMask, ChamberReport), PrepError> {
+    params.validate()?;
+    let g = mask.classes.geometry;
+    let sp = spacing(&g);
+    let air = mask.airway();
+    let before_voxels = air.iter().filter(|a| **a).count();
+    let r = 0.5 * params.sinus_neck_mm;
+    let d2 = super::edt::squared_edt(&air.mapv(|a| !a), sp);
+    let core = d2.mapv(|d| d >= r * r);
+    let c = components::label(&core, Connectivity::TwentySix);
+    // The core component nearest the seed.
+    let mut best = (f64::INFINITY, 0u32);
+    for ((i, j, k), &l) in c.labels.indexed_iter() {
+        if l != 0 {
+            let p = g
+                .index_to_world(nalgebra::Vector3::new(i as f64, j as f64, k as f64))
+                .mm;
+            let dd = (p - seed).norm_squared();
+            if dd < best.0 {
+                best = (dd, l);
+            }
+        }
+    }
+    let own = best.1;
+    let vv = g.voxel_volume().0;
+    let is_chamber: Vec<bool> = (0..c.sizes.len())
+        .map(|i| i as u32 + 1 != own && c.sizes[i] as f64 * vv >= params.sinus_min_core_mm3)
+        .collect();
+    let chambers = is_chamber.iter().filter(|c| **c).count();
+    if chambers == 0 {
+        return Ok((
+            mask.clone(),
+            ChamberReport {
+                chambers,
+                before_voxels,
+                kept_voxels: before_voxels,
+                removed_voxels: 0,
+                largest_severed_voxels: 0,
+            },
+        ));
+    }
+    let chamber_cores = c.labels.mapv(|l| l != 0 && is_chamber[l as usize - 1]);
+    let removed = morph::dilate(&chamber_cores, sp, r + params.sinus_growth_mm);
+    let mut rest = air.clone();
+    Zip::from(&mut rest)
+        .and(&removed)
+        .for_each(|a, &x| *a &= !x);
+    let rc = components::label(&rest, Connectivity::Six);
+    let mut hits = vec![0usize; rc.sizes.len()];
+    for (&l, &cl) in rc.labels.iter().zip(c.labels.iter()) {
+        if l != 0 && cl == own && own != 0 {
+            hits[l as usize - 1] += 1;
+        }
+    }
+    let keep_label = match hits.iter().enumerate().max_by_key(|(_, h)| **h) {
+        Some((i, &h)) if h > 0 => Some(i as u32 + 1),
+        _ => rc.largest(),
+    };
+    let Some(keep_label) = keep_label else {
+        return Err(PrepError::NoCavity {
+            threshold: params.hu_threshold,
+        });
+    };
+    let mut data = mask.classes.data.clone();
+    Zip::from(&mut data).and(&rc.labels).for_each(|v, &l| {
+        if l != keep_label {
+            *v = 0;
+        }
+    });
+    let kept_voxels = data.iter().filter(|v| **v != 0).count();
+    let removed_voxels = before_voxels - rest.iter().filter(|a| **a).count();
+    let largest_severed_voxels = rc
+        .sizes
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| *i as u32 + 1 != keep_label)
+        .map(|(_, n)| *n)
+        .max()
+        .unwrap_or(0);
+    Ok((
+        AirwayMask {
+            classes: Volume { data, geometry: g },
+        },
+        ChamberReport {
+            chambers,
+            before_voxels,
+            kept_voxels,
+            removed_voxels,
+            largest_severed_voxels,
+        },
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::s;
+
+    /// A corridor (the nasal passage, 3 × 3 mm) from a wide spot (8 mm
+    /// cube) to a room at its end (the nasopharynx, 16 mm cube, the seed's),
+    /// and a sinus (16 mm cube) joined to the corridor by a 2 × 2 mm neck.
+    #[test]
+    fn a_sinus_behind_a_neck_is_dropped_and_the_passage_kept() {
+        let mut air = Array3::from_elem((60, 70, 40), false);
+        air.slice_mut(s![28..31, 2..50, 10..13]).fill(true); // corridor
+        air.slice_mut(s![26..34, 10..18, 8..16]).fill(true); // wide spot
+        air.slice_mut(s![22..38, 48..64, 4..20]).fill(true); // nasopharynx
+        air.slice_mut(s![31..40, 27..29, 11..13]).fill(true); // neck
+        air.slice_mut(s![40..56, 20..36, 10..26]).fill(true); // sinus
+        let g = Geometry::from_spacing([1.0; 3], [0.0; 3]).unwrap();
+        let m = AirwayMask {
+            classes: Volume {
+                data: air.mapv(|a| if a { AirwayClass::Air as u8 } else { 0 }),
+                geometry: g,
+            },
+        };
+        let seed = nalgebra::Vector3::new(30.0, 56.0, 12.0);
+        let (d, r) = drop_chambers(&m, seed, &MaskParams::default()).unwrap();
+        assert_eq!(r.chambers, 1);
+        let kept = d.airway();
+        let sinus = kept.slice(s![40..56, 20..36, 10..26]);
+        assert_eq!(sinus.iter().filter(|v| **v).count(), 0, "sinus dropped");
+        // Everything but the sinus and the neck's far end is kept.
+        let mut rest = air.clone();
+        rest.slice_mut(s![31..56, 20..36, 10..26]).fill(false);
+        let lost = rest
+            .iter()
+            .zip(kept.iter())
+            .filter(|(a, k)| **a && !**k)
+            .count();
+        assert_eq!(lost, 0, "passage, wide spot and nasopharynx kept");
+        // The neck is cut within r + growth = 4 mm of the sinus core (x ≥ 42,
+        // z ≥ 13): its last voxels go with the sinus, the rest stays.
+        assert!(kept[[37, 27, 11]] && !kept[[39, 27, 11]]);
+        let lost = r.before_voxels - r.kept_voxels;
+        assert!(
+            (16 * 16 * 16 + 1..=16 * 16 * 16 + 8).contains(&lost),
+            "{lost}"
+        );
+        // An 8 mm duct from the sinus to the nasopharynx passes the 6 mm
+        // ball: one room, nothing dropped.
+        let mut wide = air.clone();
+        wide.slice_mut(s![36..44, 30..56, 10..18]).fill(true);
+        let m = AirwayMask {
+            classes: Volume {
+                data: wide.mapv(|a| if a { AirwayClass::Air as u8 } else { 0 }),
+                geometry: g,
+            },
+        };
+        let (w, r) = drop_chambers(&m, seed, &MaskParams::default()).unwrap();
+        assert_eq!(r.chambers, 0);
+        assert_eq!(w, m);
+    }
 }

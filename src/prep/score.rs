@@ -1,5 +1,6 @@
 //! Scores of the CT air extraction against a label map of the same case
-//! (issue acceptance metrics; used by tests and `examples/ct_air_removal.rs`).
+//! (issue acceptance metrics; used by tests, `examples/ct_air_removal.rs` and
+//! `examples/ct_extra_air.rs`).
 
 use super::edt::edt;
 use super::mask::{AirwayMask, MaskParams};
@@ -63,5 +64,66 @@ pub fn score_ct_case(
     CtScore {
         kept: cav_kept as f64 / cav.max(1) as f64,
         removed: far_removed as f64 / far.max(1) as f64,
+    }
+}
+
+/// Scores of the `drop_sinuses` option against a NasalSeg label map.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SinusScore {
+    /// Share of the label 3+4 voxels that are air at the threshold and lie
+    /// in the mask.
+    pub kept: f64,
+    /// Share of the label 1+2 (maxillary sinus) air voxels not in the mask.
+    pub removed_sinus: f64,
+    /// Air in the mask that the labels do not hold as airway, mm³: voxels of
+    /// labels 1/2 and unlabelled voxels farther than 2 mm from labels 3–5
+    /// (nearer: partial volume and the threshold, not extra anatomy).
+    pub extra_mm3: f64,
+}
+
+/// Scores `mask` (from `ct`) against `labels` (NasalSeg: 1, 2 maxillary
+/// sinuses, 3, 4 cavities, 5 nasopharynx).
+pub fn score_sinus_case(
+    ct: &Volume<f32>,
+    labels: &Volume<i32>,
+    mask: &AirwayMask,
+    params: &MaskParams,
+) -> SinusScore {
+    let air = ct.data.mapv(|hu| f64::from(hu) < params.hu_threshold);
+    let in_mask = mask.airway();
+    let s = labels.geometry.spacing();
+    let dist = edt(
+        &labels.data.mapv(|l| (3..=5).contains(&l)),
+        [s[0].0, s[1].0, s[2].0],
+    );
+    let (mut cav, mut cav_kept, mut sin, mut sin_kept, mut extra) = (0usize, 0, 0, 0, 0);
+    for (((&l, &a), &m), &d) in labels
+        .data
+        .iter()
+        .zip(air.iter())
+        .zip(in_mask.iter())
+        .zip(dist.iter())
+    {
+        let m = usize::from(m);
+        match l {
+            3 | 4 if a => {
+                cav += 1;
+                cav_kept += m;
+            }
+            1 | 2 => {
+                if a {
+                    sin += 1;
+                    sin_kept += m;
+                }
+                extra += m;
+            }
+            0 if d > 2.0 => extra += m,
+            _ => {}
+        }
+    }
+    SinusScore {
+        kept: cav_kept as f64 / cav.max(1) as f64,
+        removed_sinus: 1.0 - sin_kept as f64 / sin.max(1) as f64,
+        extra_mm3: extra as f64 * labels.geometry.voxel_volume().0,
     }
 }
