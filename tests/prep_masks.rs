@@ -208,3 +208,39 @@ fn labels_absent_from_the_file_are_listed() {
     let e = mask::from_ct(&ct, &MaskParams::default()).unwrap_err();
     assert!(e.to_string().contains("no air below -400 HU"), "{e}");
 }
+
+/// `rhinomorph mask --drop-sinuses` on a real CT: the option reaches the
+/// mask (P119: drop_chambers removes 10.2 mL, `examples/ct_extra_air.rs`).
+#[test]
+fn mask_command_drops_the_sinuses_when_asked() {
+    let Some(root) = common::shared("data/nasalseg") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let mut ml = Vec::new();
+    for drop in [false, true] {
+        let out = dir.path().join(format!("m{drop}.nrrd"));
+        let mut cmd = common::bin();
+        cmd.arg("mask")
+            .arg(root.join("ct/P119_img.nrrd"))
+            .args(["--kind", "ct", "--out"])
+            .arg(&out);
+        if drop {
+            cmd.arg("--drop-sinuses");
+        }
+        let o = cmd.output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v = io::read_volume(&out, &ReadLimits::default())
+            .unwrap()
+            .to_labels()
+            .unwrap();
+        let n = v.data.iter().filter(|x| **x != 0).count();
+        ml.push(n as f64 * v.geometry.voxel_volume().0 / 1000.0);
+    }
+    eprintln!(
+        "P119 mask {:.2} mL, with --drop-sinuses {:.2} mL",
+        ml[0], ml[1]
+    );
+    let dropped = ml[0] - ml[1];
+    assert!((9.0..11.5).contains(&dropped), "dropped {dropped} mL");
+}

@@ -2,10 +2,15 @@
 //! NasalSeg cases: `analyses/nasalseg-ct.toml` vs
 //! `analyses/ci/nasalseg-ct9-labels.toml`, Dice of the two averages'
 //! median-mask stacks (normalised frame). Measured (session 5, CT study with
-//! `ams = "floor"`): Dice 0.486 (was 0.299); the CT average holds 941 k
-//! airway pixels against 442 k (sinuses and the oral cavity stay in the CT
-//! mask: `drop_sinuses` is not built), so the 0.85 is not met and
-//! this test fails. Two full runs (~5–7 min on 2 cores), so ignored by default:
+//! `ams = "floor"`): Dice 0.486 (was 0.299); the CT average held 941 k
+//! airway pixels against 442 k (sinuses and the oral cavity in the CT
+//! mask). Session 7, with `drop_sinuses = true`: Dice 0.645, 601 k pixels
+//! against 442 k; the 0.85 is still not met and this test fails.
+//! What is left: CT AMS (floor surrogate on the tracked cavities) 18 mm
+//! posterior and 16 mm low on P044, 11 mm and 5 mm on P074 (AMS–choana 45
+//! and 57 mm against 66 and 65 from the labels: air below the palate in the
+//! tracked sides), ethmoid cells and small sphenoid sinuses, air beside
+//! the nasopharynx (P074). Two full runs (~5–7 min on 2 cores), so ignored by default:
 //! `cargo test --release --test run_ct -- --ignored --nocapture`.
 
 mod common;

@@ -287,6 +287,23 @@ fn ct_threshold_is_given_once() {
     let lab = "name = \"l\"\n[input]\nkind = \"labels\"\nams = \"floor\"\n[[subjects]]\nfile = \"data/P003_seg.nrrd\"\n";
     let (_, r) = fx.study("c6.toml", lab);
     assert!(r.unwrap_err().contains("only for `kind = \"ct\"`"));
+    let (_, s) = fx.study(
+        "c7.toml",
+        &ct.replace("hu_threshold = -300\n", "drop_sinuses = true\n"),
+    );
+    assert_eq!(
+        s.unwrap().input,
+        InputKind::Ct {
+            hu_threshold: -400.0,
+            ams: CtAms::Bone,
+            drop_sinuses: true,
+        }
+    );
+    let (_, r) = fx.study(
+        "c8.toml",
+        &lab.replace("ams = \"floor\"\n", "drop_sinuses = true\n"),
+    );
+    assert!(r.unwrap_err().contains("only for `kind = \"ct\"`"));
 }
 
 #[test]

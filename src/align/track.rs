@@ -27,7 +27,7 @@
 //!
 //! The tracked classes (right, left, nasopharynx; 0 elsewhere) serve the
 //! landmarks (the AMS surrogate's floor is then the cavity's, not the
-//! mouth's) and the `drop_sinuses` option of the CT mask. Known limitation:
+//! mouth's). Known limitation:
 //! a sinus whose ostium lies in a tracked plane is tracked from there on, in
 //! the direction of the march (measured in the closing notes of issue 5).
 

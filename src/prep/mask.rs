@@ -20,6 +20,20 @@
 //! 2 mm without the give-back kept a median 98.9 % of the cavity air; growth
 //! 3 mm with a 3 mm give-back keeps 99.75 % and removes 99.03 % of the far
 //! outside air (the rest is mostly the frontal sinus, which is anatomy).
+//!
+//! **Sinuses** (`drop_sinuses`, off by default as issue 5 asks: sinuses
+//! whose ostia are open stay in): [`drop_chambers`] removes the air rooms
+//! behind a neck that a 6 mm ball cannot pass. Measured on the 9 NasalSeg CT
+//! cases (`examples/ct_extra_air.rs`, `tests/prep_masks.rs`): without it
+//! the mask holds, besides labels 3–5, 10–42 mL of the maxillary sinuses
+//! (labels 1/2) and 10–42 mL of unlabelled air in one component above and
+//! behind the cavities (sphenoid sinus, posterior ethmoid), little below the
+//! nasal floor (0–1.6 mL: the oral cavity is closed or outside the crop on
+//! these scans) and 0–1.8 mL below the nasopharynx; with it 98.8–99.9 % of
+//! the label 3+4 air stays, 92.8–100 % of the label 1+2 air goes, and the
+//! extra air falls from 20–77 mL to 3.6–30 mL (ethmoid cells and sphenoid
+//! sinuses whose core is below `sinus_min_core_mm3`, and on P074 14 mL
+//! beside the nasopharynx that shares its room).
 
 use super::PrepError;
 use super::components::{self, Connectivity};

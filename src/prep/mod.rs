@@ -1,6 +1,7 @@
 //! Stage `prep`: from an input volume to an airway mask (paper, *Airway
 //! segmentation*): label maps to a mask with side identity, CT to an air mask
-//! with the outside air removed by an opening with a 10 mm ball.
+//! with the outside air removed by an opening with a 10 mm ball, and
+//! optionally without the sinuses ([`mask::drop_chambers`]).
 
 pub mod components;
 pub mod edt;
