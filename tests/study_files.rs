@@ -251,6 +251,7 @@ fn ct_threshold_is_given_once() {
         InputKind::Ct {
             hu_threshold: -300.0,
             ams: CtAms::Bone,
+            drop_sinuses: false,
         }
     );
     assert_eq!(s.params.prep.hu_threshold, -300.0);
@@ -263,6 +264,7 @@ fn ct_threshold_is_given_once() {
         InputKind::Ct {
             hu_threshold: -400.0,
             ams: CtAms::Bone,
+            drop_sinuses: false,
         }
     );
     let (_, s) = fx.study(
@@ -274,6 +276,7 @@ fn ct_threshold_is_given_once() {
         InputKind::Ct {
             hu_threshold: -400.0,
             ams: CtAms::Floor,
+            drop_sinuses: false,
         }
     );
     let (_, r) = fx.study(
@@ -283,6 +286,23 @@ fn ct_threshold_is_given_once() {
     assert!(r.is_err());
     let lab = "name = \"l\"\n[input]\nkind = \"labels\"\nams = \"floor\"\n[[subjects]]\nfile = \"data/P003_seg.nrrd\"\n";
     let (_, r) = fx.study("c6.toml", lab);
+    assert!(r.unwrap_err().contains("only for `kind = \"ct\"`"));
+    let (_, s) = fx.study(
+        "c7.toml",
+        &ct.replace("hu_threshold = -300\n", "drop_sinuses = true\n"),
+    );
+    assert_eq!(
+        s.unwrap().input,
+        InputKind::Ct {
+            hu_threshold: -400.0,
+            ams: CtAms::Bone,
+            drop_sinuses: true,
+        }
+    );
+    let (_, r) = fx.study(
+        "c8.toml",
+        &lab.replace("ams = \"floor\"\n", "drop_sinuses = true\n"),
+    );
     assert!(r.unwrap_err().contains("only for `kind = \"ct\"`"));
 }
 
