@@ -85,9 +85,12 @@ pub fn warp_classes(img: &SliceImage<'_>, out: &Grid, map: &Tps2, step: usize) -
         v
     };
     let (xs, zs) = (nodes(out.nx), nodes(out.nz));
-    let coarse = Array2::from_shape_fn((xs.len(), zs.len()), |(a, b)| {
-        map.apply(out.position(xs[a] as f64, zs[b] as f64))
-    });
+    let nodes: Vec<[f64; 2]> = xs
+        .iter()
+        .flat_map(|&x| zs.iter().map(move |&z| out.position(x as f64, z as f64)))
+        .collect();
+    let coarse = Array2::from_shape_vec((xs.len(), zs.len()), map.apply_many(&nodes))
+        .expect("one mapped node per grid node");
     let mut res = Array2::<u8>::zeros((out.nx, out.nz));
     let mut ax = 0;
     for ix in 0..out.nx {

@@ -44,6 +44,54 @@ pub fn kernel(r2: f64) -> f64 {
     if r2 <= 0.0 { 0.0 } else { 0.5 * r2 * r2.ln() }
 }
 
+/// `ln x` for a positive normal `x`, branch-free so that a loop over
+/// points vectorises: the algorithm of fdlibm's `__ieee754_log` (Sun
+/// Microsystems 1993; `x = 2ᵏ (1 + f)` with `√2/2 ≤ 1 + f < √2`,
+/// `ln(1 + f) = 2 atanh(f / (2 + f))` by a degree-14 minimax polynomial; error
+/// below 1 ulp), without its special cases (zero, negative, subnormal,
+/// infinite and NaN inputs give garbage: callers select them away).
+#[inline(always)]
+fn ln_positive(x: f64) -> f64 {
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+    const LG1: f64 = f64::from_bits(0x3fe5_5555_5555_5593);
+    const LG2: f64 = f64::from_bits(0x3fd9_9999_9997_fa04);
+    const LG3: f64 = f64::from_bits(0x3fd2_4924_9422_9359);
+    const LG4: f64 = f64::from_bits(0x3fcc_71c5_1d8e_78af);
+    const LG5: f64 = f64::from_bits(0x3fc7_4664_96cb_03de);
+    const LG6: f64 = f64::from_bits(0x3fc3_9a09_d078_c69f);
+    const LG7: f64 = f64::from_bits(0x3fc2_f112_df3e_5244);
+    const TWO52: f64 = 4_503_599_627_370_496.0;
+    let bits = x.to_bits() as i64;
+    let high = bits >> 32;
+    let biased = high >> 20;
+    let hx = high & 0x000f_ffff;
+    // Mantissa ≥ √2 − 1 (about): halve it and count one more in the exponent.
+    let i = (hx + 0x9_5f64) & 0x10_0000;
+    let m = f64::from_bits((((hx | (i ^ 0x3ff0_0000)) << 32) | (bits & 0xffff_ffff)) as u64);
+    // The exponent as f64 without an i64 → f64 conversion (none in AVX2).
+    let dk = (f64::from_bits(0x4330_0000_0000_0000 | (biased + (i >> 20)) as u64) - TWO52) - 1023.0;
+    let f = m - 1.0;
+    let s = f / (2.0 + f);
+    let z = s * s;
+    let w = z * z;
+    let t1 = w * (LG2 + w * (LG4 + w * LG6));
+    let t2 = z * (LG1 + w * (LG3 + w * (LG5 + w * LG7)));
+    let r = t2 + t1;
+    let hfsq = 0.5 * f * f;
+    let near_sqrt2 = ((hx - 0x6_147a) | (0x6_b851 - hx)) > 0;
+    let a = dk * LN2_HI - ((hfsq - (s * (hfsq + r) + dk * LN2_LO)) - f);
+    let b = dk * LN2_HI - ((s * (f - r) - dk * LN2_LO) - f);
+    if near_sqrt2 { a } else { b }
+}
+
+/// [`kernel`] with [`ln_positive`]: equal to it within an ulp or two.
+#[inline(always)]
+fn kernel_fast(r2: f64) -> f64 {
+    let u = 0.5 * r2 * ln_positive(r2);
+    if r2 <= 0.0 { 0.0 } else { u }
+}
+
 fn check_points(what: &'static str, p: &[[f64; 2]]) -> Result<(), TpsError> {
     if p.iter().flatten().any(|v| !v.is_finite()) {
         return Err(TpsError::NonFinite(what));
@@ -180,6 +228,65 @@ impl Tps2 {
             z += self.w[(k, 1)] * u;
         }
         [x, z]
+    }
+
+    /// [`Self::apply`] at many points (a dense warp): the same sums in the
+    /// same order, blocks of 8 points at a time in a loop the compiler
+    /// vectorises (AVX2 when the CPU has it), with the kernel's logarithm
+    /// from [`ln_positive`] instead of the C library's (results equal to
+    /// [`Self::apply`]'s within about 1e-15 relative).
+    pub fn apply_many(&self, points: &[[f64; 2]]) -> Vec<[f64; 2]> {
+        let mut out = vec![[0.0; 2]; points.len()];
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            unsafe { self.apply_many_avx2(points, &mut out) };
+            return out;
+        }
+        self.apply_many_into(points, &mut out);
+        out
+    }
+
+    /// [`Self::apply_many_into`] compiled for AVX2 (no FMA contraction:
+    /// Rust never fuses, so the results are those of the plain build).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn apply_many_avx2(&self, points: &[[f64; 2]], out: &mut [[f64; 2]]) {
+        self.apply_many_into(points, out)
+    }
+
+    #[inline(always)]
+    fn apply_many_into(&self, points: &[[f64; 2]], out: &mut [[f64; 2]]) {
+        const L: usize = 8;
+        let k = self.centres.len();
+        let cx: Vec<f64> = self.centres.iter().map(|c| c[0]).collect();
+        let cz: Vec<f64> = self.centres.iter().map(|c| c[1]).collect();
+        let (wx, wz): (Vec<f64>, Vec<f64>) =
+            (0..k).map(|i| (self.w[(i, 0)], self.w[(i, 1)])).unzip();
+        let a = &self.a;
+        let (a00, a10, a20) = (a[(0, 0)], a[(1, 0)], a[(2, 0)]);
+        let (a01, a11, a21) = (a[(0, 1)], a[(1, 1)], a[(2, 1)]);
+        for (pc, oc) in points.chunks(L).zip(out.chunks_mut(L)) {
+            let (mut px, mut pz) = ([0.0; L], [0.0; L]);
+            for (l, p) in pc.iter().enumerate() {
+                px[l] = p[0];
+                pz[l] = p[1];
+            }
+            let mut x: [f64; L] = std::array::from_fn(|l| a00 + a10 * px[l] + a20 * pz[l]);
+            let mut z: [f64; L] = std::array::from_fn(|l| a01 + a11 * px[l] + a21 * pz[l]);
+            for c in 0..k {
+                let (cx, cz, wx, wz) = (cx[c], cz[c], wx[c], wz[c]);
+                for l in 0..L {
+                    let (dx, dz) = (px[l] - cx, pz[l] - cz);
+                    let u = kernel_fast(dx * dx + dz * dz);
+                    x[l] += wx * u;
+                    z[l] += wz * u;
+                }
+            }
+            for (l, o) in oc.iter_mut().enumerate() {
+                *o = [x[l], z[l]];
+            }
+        }
     }
 
     /// Bending energy `wᵀ Φ w` summed over both coordinates.
@@ -493,5 +600,64 @@ mod tests {
         ));
         let dup = vec![[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 0.0]];
         assert!(Tps2::fit(&dup, &dup, 0.0).is_err());
+    }
+
+    #[test]
+    fn fast_logarithm_matches_the_c_library() {
+        let mut r = ChaCha8Rng::seed_from_u64(11);
+        let mut worst = 0.0f64;
+        let mut xs: Vec<f64> = (0..200_000)
+            .map(|_| 10f64.powf(r.random_range(-300.0..300.0)))
+            .collect();
+        // Near 1 (f tiny), around √2 and its halves (the two formulas), powers of two.
+        xs.extend((-2000..2000).map(|i| 1.0 + i as f64 * 1e-9));
+        xs.extend((-2000..2000).map(|i| std::f64::consts::SQRT_2 * (1.0 + i as f64 * 1e-6)));
+        xs.extend((-2000..2000).map(|i| std::f64::consts::FRAC_1_SQRT_2 * (1.0 + i as f64 * 1e-6)));
+        xs.extend((-1000..1000).map(|e| 2f64.powi(e)));
+        xs.extend([f64::MIN_POSITIVE, f64::MAX, 1.0, 2.0, 0.5]);
+        for x in xs {
+            let (a, b) = (ln_positive(x), x.ln());
+            let ulp = f64::EPSILON * b.abs().max(f64::MIN_POSITIVE);
+            let e = (a - b).abs();
+            worst = worst.max(e / ulp);
+            assert!(e <= 2.0 * ulp || e < 1e-300, "ln {x}: {a} vs {b}");
+        }
+        assert_eq!(ln_positive(1.0), 0.0);
+        assert!(worst <= 2.0, "{worst} ulp");
+        assert_eq!(kernel_fast(0.0), 0.0);
+        assert_eq!(kernel_fast(-0.0), 0.0);
+    }
+
+    #[test]
+    fn dense_evaluation_equals_apply() {
+        let s = cloud(36, 21);
+        let t: Vec<_> = s.iter().map(|p| wobble(*p)).collect();
+        let mut probes: Vec<[f64; 2]> = cloud(4001, 22);
+        // The centres themselves (r = 0) and a grid through the origin.
+        probes.extend(&s);
+        probes.extend(
+            (0..2000).map(|i| [(i % 50) as f64 * 0.25 - 6.0, (i / 50) as f64 * 0.25 - 5.0]),
+        );
+        for lambda in [0.0, 1.0] {
+            let f = Tps2::fit(&s, &t, lambda).unwrap();
+            let dense = f.apply_many(&probes);
+            let mut plain = vec![[0.0; 2]; probes.len()];
+            f.apply_many_into(&probes, &mut plain);
+            assert_eq!(dense.len(), probes.len());
+            for ((p, q), r) in probes.iter().zip(&dense).zip(&plain) {
+                let e = f.apply(*p);
+                for d in 0..2 {
+                    let tol = 1e-12 * e[d].abs().max(1.0);
+                    assert!((q[d] - e[d]).abs() <= tol, "{p:?}: {q:?} vs {e:?}");
+                    // The AVX2 build computes exactly what the plain one does.
+                    assert_eq!(q[d].to_bits(), r[d].to_bits());
+                }
+            }
+        }
+        let a = Tps2::affine([1.0, 2.0], [[1.0, 0.5], [0.0, 2.0]]);
+        assert_eq!(
+            a.apply_many(&probes[..3]),
+            probes[..3].iter().map(|p| a.apply(*p)).collect::<Vec<_>>()
+        );
     }
 }
