@@ -22,7 +22,6 @@
 
 use crate::frame::Mm3;
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
 use std::fmt;
 use std::str::FromStr;
 use thiserror::Error;
@@ -156,6 +155,48 @@ pub struct TriMesh {
     repairs: Repairs,
 }
 
+/// First-occurrence index of every vertex position (the vertex merge of
+/// [`TriMesh::new`]): an open-addressing table of vertex indices, linear
+/// probing, at most half full, keyed by the bit patterns of the position
+/// (`+0.0` and `−0.0` alike). Four bytes a slot, so it stays in cache far
+/// longer than a map holding the keys.
+fn first_occurrences(vertices: &[[f64; 3]]) -> Vec<u32> {
+    let key = |v: &[f64; 3]| v.map(|c| if c == 0.0 { 0u64 } else { c.to_bits() });
+    let hash = |k: [u64; 3]| {
+        // Multiply–xorshift mix (splitmix64 finaliser) of the three words.
+        let mut h = k[0].wrapping_mul(0x9e37_79b9_7f4a_7c15)
+            ^ k[1].wrapping_mul(0xc2b2_ae3d_27d4_eb4f)
+            ^ k[2].wrapping_mul(0x1656_67b1_9e37_79f9);
+        h ^= h >> 31;
+        h = h.wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        h ^= h >> 27;
+        h = h.wrapping_mul(0x94d0_49bb_1331_11eb);
+        h ^ (h >> 31)
+    };
+    let cap = (2 * vertices.len()).next_power_of_two().max(16);
+    let mask = cap - 1;
+    // Vertex indices are < u32::MAX (checked by the caller), so MAX is free.
+    let mut slots = vec![u32::MAX; cap];
+    let mut first = Vec::with_capacity(vertices.len());
+    for (i, v) in vertices.iter().enumerate() {
+        let k = key(v);
+        let mut h = hash(k) as usize & mask;
+        let e = loop {
+            let s = slots[h];
+            if s == u32::MAX {
+                slots[h] = i as u32;
+                break i as u32;
+            }
+            if key(&vertices[s as usize]) == k {
+                break s;
+            }
+            h = (h + 1) & mask;
+        };
+        first.push(e);
+    }
+    first
+}
+
 impl TriMesh {
     /// Validates vertices (mm) and triangles into a mesh: checks finiteness and
     /// index range, merges exactly coincident vertices, drops degenerate
@@ -204,18 +245,12 @@ impl TriMesh {
             }
         }
         // Merge exactly coincident vertices (+0.0 and -0.0 are the same position).
-        let key = |v: &[f64; 3]| v.map(|c| if c == 0.0 { 0u64 } else { c.to_bits() });
-        let mut first: HashMap<[u64; 3], u32> = HashMap::with_capacity(n);
-        let mut remap = Vec::with_capacity(n);
-        let mut merged = 0usize;
-        for (i, v) in vertices.iter().enumerate() {
-            let e = *first.entry(key(v)).or_insert(i as u32);
-            if e as usize != i {
-                merged += 1;
-            }
-            remap.push(e);
-        }
-        drop(first);
+        let remap = first_occurrences(&vertices);
+        let merged = remap
+            .iter()
+            .enumerate()
+            .filter(|&(i, &e)| e as usize != i)
+            .count();
         let mut kept_faces = Vec::with_capacity(faces.len());
         let mut dropped = 0usize;
         for t in &faces {
@@ -233,7 +268,7 @@ impl TriMesh {
                 new_index[i as usize] = 0;
             }
         }
-        let mut kept_vertices = Vec::new();
+        let mut kept_vertices = Vec::with_capacity(n);
         for (i, v) in vertices.iter().enumerate() {
             if new_index[i] == 0 {
                 new_index[i] = kept_vertices.len() as u32;

@@ -38,6 +38,14 @@ pub struct SliceImage<'a> {
     pub grid: Grid,
 }
 
+/// `x.floor()` for |x| < 2⁵² without the libm call the baseline x86-64
+/// target makes (no `roundsd` before SSE4.1): the same value.
+#[inline]
+fn floor(x: f64) -> f64 {
+    let t = x as i64 as f64;
+    if t > x { t - 1.0 } else { t }
+}
+
 /// Bilinear class sampling at a position in mm: airway when the summed
 /// weight of non-zero classes is ≥ 0.5, then the class of largest weight.
 pub fn sample(img: &SliceImage<'_>, p: [f64; 2]) -> u8 {
@@ -47,7 +55,7 @@ pub fn sample(img: &SliceImage<'_>, p: [f64; 2]) -> u8 {
     if !(fx > -1.0 && fz > -1.0 && fx < g.nx as f64 && fz < g.nz as f64) {
         return 0;
     }
-    let (bx, bz) = (fx.floor(), fz.floor());
+    let (bx, bz) = (floor(fx), floor(fz));
     let (tx, tz) = (fx - bx, fz - bz);
     let mut w = [0.0f64; 5];
     for (dx, wx) in [(0, 1.0 - tx), (1, tx)] {
@@ -290,5 +298,26 @@ mod tests {
         let (r, t) = rigid(&from, &to).unwrap();
         assert!((r[0][0] - c).abs() < 1e-12 && (r[1][0] - s).abs() < 1e-12);
         assert!((t[0] - 1.0).abs() < 1e-12 && (t[1] + 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn fast_floor_is_floor() {
+        for i in -40_000..40_000 {
+            for x in [
+                i as f64 / 37.0,
+                i as f64 * 0.25,
+                -0.0,
+                1e-300,
+                -1e-300,
+                4e15 + 0.5,
+            ] {
+                assert_eq!(
+                    floor(x).to_bits() & !(1 << 63),
+                    x.floor().to_bits() & !(1 << 63),
+                    "{x}"
+                );
+                assert_eq!(floor(x), x.floor(), "{x}");
+            }
+        }
     }
 }

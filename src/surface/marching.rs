@@ -101,7 +101,8 @@ impl Slab {
 /// `c | d` (the Kuhn tetrahedra are chains of corners), so it is stored at
 /// its lower end and direction `d` in the slab of that end's plane: cube
 /// layer `k` uses the planes `k` and `k + 1` only. Cubes whose eight corners
-/// are on one side are skipped by an 8-bit code from a padded inside mask.
+/// are on one side are skipped by one bit of a precomputed mask (63 cubes
+/// along k per word, from bit columns of the padded inside mask).
 fn extract(
     values: &Array3<f64>,
     geometry: &Geometry,
@@ -117,21 +118,48 @@ fn extract(
     let values = values.as_standard_layout();
     let data = values.as_slice().expect("standard layout");
     let dims = [n0 as i64, n1 as i64, n2 as i64];
-    // Padded inside mask, k fastest: p[(i + 1, j + 1, k + 1)].
+    // Inside bits of the padded lattice (p = index + 1) by columns along k:
+    // word `q` of column (p_i, p_j) holds the planes p_k = 63 q … 63 q + 63,
+    // so consecutive words overlap by one plane and the two planes of a cube
+    // are always in one word. Layout [q][p_j][p_i]: a sweep along i reads
+    // consecutive words.
     let (p0, p1, p2) = (n0 + 2, n1 + 2, n2 + 2);
-    let mut inside = vec![0u8; p0 * p1 * p2];
+    let nw = (p2 - 2) / 63 + 1;
+    let at = |q: usize, pj: usize, pi: usize| (q * p1 + pj) * p0 + pi;
+    let mut bits = vec![0u64; nw * p1 * p0];
     for i in 0..n0 {
         for j in 0..n1 {
             let src = &data[(i * n1 + j) * n2..][..n2];
-            let dst = &mut inside[((i + 1) * p1 + j + 1) * p2 + 1..][..n2];
-            for (d, &v) in dst.iter_mut().zip(src) {
-                *d = u8::from(v > level);
+            for q in 0..nw {
+                let mut w = 0u64;
+                for b in 0..64 {
+                    let pk = 63 * q + b;
+                    if (1..=n2).contains(&pk) {
+                        w |= u64::from(src[pk - 1] > level) << b;
+                    }
+                }
+                bits[at(q, j + 1, i + 1)] = w;
             }
         }
     }
-    // Offsets in `inside` of the corners (x, y) = 0, 1, 2, 3 of a cube; the
-    // byte after each is the corner + 4 (one step along k).
-    let col = [0, p1 * p2, p2, p1 * p2 + p2];
+    // Mixed cubes: bit b of `mixed[at(q, p_j, p_i)]` for the cube whose lower
+    // corner is (p_i, p_j, 63 q + b), b < 63.
+    let mut mixed = vec![0u64; nw * p1 * p0];
+    for q in 0..nw {
+        for pj in 0..p1 - 1 {
+            for pi in 0..p0 - 1 {
+                let (a, b, c, d) = (
+                    bits[at(q, pj, pi)],
+                    bits[at(q, pj, pi + 1)],
+                    bits[at(q, pj + 1, pi)],
+                    bits[at(q, pj + 1, pi + 1)],
+                );
+                let (all, any) = (a & b & c & d, a | b | c | d);
+                let uniform = (all & (all >> 1)) | (!any & !(any >> 1));
+                mixed[at(q, pj, pi)] = !uniform & ((1u64 << 63) - 1);
+            }
+        }
+    }
     let pad_s = |q: [i64; 3]| -> f64 {
         let mut s = f64::INFINITY;
         for a in 0..3 {
@@ -149,25 +177,41 @@ fn extract(
             data[(q[0] as usize * n1 + q[1] as usize) * n2 + q[2] as usize]
         }
     };
+    // About 3.5 triangles and 1.8 new vertices per mixed cube on smooth fields.
+    let n_mixed: usize = mixed.iter().map(|m| m.count_ones() as usize).sum();
+    verts.reserve(2 * n_mixed);
+    faces.reserve(4 * n_mixed);
     let mut slabs = [Slab::new(p0 * p1), Slab::new(p0 * p1)];
     for k in -1..n2 as i64 {
         // Plane k + 1 is new; its slab held plane k − 1, which is done.
         slabs[((k + 2) & 1) as usize].clear();
+        let pk = (k + 1) as usize;
+        let (q, b) = (pk / 63, pk % 63);
         for j in -1..n1 as i64 {
-            let row = ((j + 1) as usize) * p2 + (k + 1) as usize;
-            for i in -1..n0 as i64 {
-                let base = (i + 1) as usize * p1 * p2 + row;
-                let pair = |o: usize| {
-                    let b = &inside[base + o..base + o + 2];
-                    u32::from(b[0]) | (u32::from(b[1]) << 4)
-                };
-                let code =
-                    pair(col[0]) | (pair(col[1]) << 1) | (pair(col[2]) << 2) | (pair(col[3]) << 3);
-                if code == 0 || code == 0xff {
+            let pj = (j + 1) as usize;
+            let row = &mixed[at(q, pj, 0)..at(q, pj, p0 - 1)];
+            for (pi, &m) in row.iter().enumerate() {
+                if (m >> b) & 1 == 0 {
                     continue;
                 }
+                let column = |pj: usize, pi: usize| ((bits[at(q, pj, pi)] >> b) & 3) as u32;
+                let (c0, c1, c2, c3) = (
+                    column(pj, pi),
+                    column(pj, pi + 1),
+                    column(pj + 1, pi),
+                    column(pj + 1, pi + 1),
+                );
+                // Corner bits x, y, z: columns 0–3 at plane k, + 4 at k + 1.
+                let code = (c0 & 1)
+                    | ((c1 & 1) << 1)
+                    | ((c2 & 1) << 2)
+                    | ((c3 & 1) << 3)
+                    | ((c0 >> 1) << 4)
+                    | ((c1 >> 1) << 5)
+                    | ((c2 >> 1) << 6)
+                    | ((c3 >> 1) << 7);
                 cube(
-                    [i, j, k],
+                    [pi as i64 - 1, j, k],
                     code,
                     &val,
                     &pad_s,
