@@ -158,8 +158,8 @@ pub struct TriMesh {
 /// First-occurrence index of every vertex position (the vertex merge of
 /// [`TriMesh::new`]): an open-addressing table of vertex indices, linear
 /// probing, at most half full, keyed by the bit patterns of the position
-/// (`+0.0` and `−0.0` alike). Four bytes a slot, so it stays in cache far
-/// longer than a map holding the keys.
+/// (`+0.0` and `−0.0` alike). Eight bytes a slot (index and hash tag), a
+/// third of a map holding the keys.
 fn first_occurrences(vertices: &[[f64; 3]]) -> Vec<u32> {
     let key = |v: &[f64; 3]| v.map(|c| if c == 0.0 { 0u64 } else { c.to_bits() });
     let hash = |k: [u64; 3]| {
@@ -175,20 +175,25 @@ fn first_occurrences(vertices: &[[f64; 3]]) -> Vec<u32> {
     };
     let cap = (2 * vertices.len()).next_power_of_two().max(16);
     let mask = cap - 1;
-    // Vertex indices are < u32::MAX (checked by the caller), so MAX is free.
-    let mut slots = vec![u32::MAX; cap];
+    // A slot holds the index in its low 32 bits and the hash's high 32 bits
+    // above, so that a probe rarely has to fetch a vertex to compare keys.
+    // Vertex indices are < u32::MAX (checked by the caller): all ones is free.
+    let mut slots = vec![u64::MAX; cap];
     let mut first = Vec::with_capacity(vertices.len());
     for (i, v) in vertices.iter().enumerate() {
         let k = key(v);
-        let mut h = hash(k) as usize & mask;
+        let hk = hash(k);
+        let tag = hk & !0xffff_ffff;
+        let mut h = hk as usize & mask;
         let e = loop {
             let s = slots[h];
-            if s == u32::MAX {
-                slots[h] = i as u32;
+            if s == u64::MAX {
+                slots[h] = tag | i as u64;
                 break i as u32;
             }
-            if key(&vertices[s as usize]) == k {
-                break s;
+            let j = s as u32;
+            if s & !0xffff_ffff == tag && key(&vertices[j as usize]) == k {
+                break j;
             }
             h = (h + 1) & mask;
         };
