@@ -697,4 +697,36 @@ pub(crate) mod tests {
         assert_eq!("M".parse::<Units>(), Ok(Units::M));
         assert!("inch".parse::<Units>().is_err());
     }
+
+    #[test]
+    fn vertex_merge_table_finds_the_first_occurrence() {
+        use rand::{RngExt, SeedableRng};
+        let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        // Many repeats of a few hundred positions, with +0.0 / −0.0 variants.
+        let base: Vec<[f64; 3]> = (0..300)
+            .map(|_| {
+                [
+                    r.random_range(-2i32..3) as f64,
+                    r.random_range(-1.0..1.0),
+                    0.0,
+                ]
+            })
+            .collect();
+        let v: Vec<[f64; 3]> = (0..20_000)
+            .map(|_| {
+                let mut p = base[r.random_range(0..base.len())];
+                if r.random_range(0..2) == 0 {
+                    p = p.map(|c| if c == 0.0 { -0.0 } else { c });
+                }
+                p
+            })
+            .collect();
+        let key = |p: &[f64; 3]| p.map(|c| if c == 0.0 { 0u64 } else { c.to_bits() });
+        let mut first = std::collections::HashMap::new();
+        let expected: Vec<u32> = (0..v.len())
+            .map(|i| *first.entry(key(&v[i])).or_insert(i as u32))
+            .collect();
+        assert_eq!(first_occurrences(&v), expected);
+        assert!(first.len() <= 300 && first.len() > 200);
+    }
 }

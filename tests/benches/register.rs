@@ -100,6 +100,13 @@ fn benches(c: &mut Criterion) {
             warp_classes(&img, &out, &m, 4)
         })
     });
+    // The map at every pixel (the `tps_warp` row of analyses/bench/peers.py).
+    c.bench_function("tps_fit_and_warp_one_slice_every_pixel", |bch| {
+        bch.iter(|| {
+            let m = Tps2::fit(&mean, &r.control, 0.0).unwrap();
+            warp_classes(&img, &out, &m, 1)
+        })
+    });
 }
 
 criterion_group! {
