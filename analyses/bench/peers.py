@@ -248,11 +248,18 @@ def main():
     ap.add_argument("--no-build", action="store_true")
     ap.add_argument("--no-binary-opening", action="store_true",
                     help="skip scipy binary_opening with a ball (minutes)")
+    ap.add_argument("--plot-only", action="store_true",
+                    help="redraw reports/bench/peers.png from peers.csv and peers.json")
     ap.add_argument("--worker", type=int, default=0, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.worker:
         return worker(a.worker, a.repeat, not a.no_binary_opening)
     ensure_venv()
+    if a.plot_only:
+        with open(OUT / "peers.csv", newline="") as f:
+            rows = [dict(r, ratio_1t=float(r["ratio_1t"]), ratio_2t=float(r["ratio_2t"]))
+                    for r in csv.DictReader(f)]
+        return plot(rows, json.loads((OUT / "peers.json").read_text()))
     env = dict(os.environ, CARGO_PROFILE_RELEASE_INCREMENTAL="true", RUST_BACKTRACE="0")
     if not a.no_build:
         subprocess.run(["cargo", "build", "--release", "--example", "bench_kernels"],
@@ -355,9 +362,12 @@ def plot(rows, log):
     import matplotlib.pyplot as plt
     import numpy as np
 
-    labels = [f"{r['operation']} ({r['input'].split()[0]})\n{r['peer'][:38]}" for r in rows]
+    def short(inp):
+        return inp if len(inp) <= 38 else inp[:36] + "…"
+
+    labels = [f"{r['operation']}: {short(r['input'])}\n{r['peer']}" for r in rows]
     y = np.arange(len(rows))
-    fig, ax = plt.subplots(figsize=(10, 0.55 * len(rows) + 1.8))
+    fig, ax = plt.subplots(figsize=(11, 0.6 * len(rows) + 2.0))
     ax.barh(y - 0.2, [r["ratio_1t"] for r in rows], 0.4, label="1 thread (both sides)")
     ax.barh(y + 0.2, [r["ratio_2t"] for r in rows], 0.4, label="2 threads (both sides)")
     ax.axvline(1.0, color="k", lw=0.8)
@@ -365,12 +375,14 @@ def plot(rows, log):
     ax.set_yticks(y, labels, fontsize=7)
     ax.invert_yaxis()
     ax.set_xlabel("speed-up = peer time / rhinomorph time (log scale; > 1: rhinomorph faster)")
-    ax.set_title(f"rhinomorph vs Python peers, same inputs (NasalSeg P001/P044, horse, average); "
-                 f"load {log['load_start'][0]:.1f}", fontsize=9)
-    ax.legend(fontsize=8, loc="lower right")
+    loads = [v for k, v in log.items() if k.endswith("_load")]
+    lo, hi = min(min(v) for v in loads), max(max(v) for v in loads)
+    ax.set_title(f"rhinomorph vs Python peers, same inputs (NasalSeg P001/P044, horse, average)\n"
+                 f"1-min load {lo:.1f}–{hi:.1f} on 2 cores during the run", fontsize=9)
+    ax.legend(fontsize=8, loc="upper right")
     ax.grid(axis="x", which="both", alpha=0.3)
     fig.tight_layout()
-    fig.savefig(OUT / "peers.png", dpi=120)
+    fig.savefig(OUT / "peers.png", dpi=120, bbox_inches="tight")
 
 
 if __name__ == "__main__":
