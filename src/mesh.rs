@@ -22,7 +22,6 @@
 
 use crate::frame::Mm3;
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
 use std::fmt;
 use std::str::FromStr;
 use thiserror::Error;
@@ -156,6 +155,53 @@ pub struct TriMesh {
     repairs: Repairs,
 }
 
+/// First-occurrence index of every vertex position (the vertex merge of
+/// [`TriMesh::new`]): an open-addressing table of vertex indices, linear
+/// probing, at most half full, keyed by the bit patterns of the position
+/// (`+0.0` and `−0.0` alike). Eight bytes a slot (index and hash tag), a
+/// third of a map holding the keys.
+fn first_occurrences(vertices: &[[f64; 3]]) -> Vec<u32> {
+    let key = |v: &[f64; 3]| v.map(|c| if c == 0.0 { 0u64 } else { c.to_bits() });
+    let hash = |k: [u64; 3]| {
+        // Multiply–xorshift mix (splitmix64 finaliser) of the three words.
+        let mut h = k[0].wrapping_mul(0x9e37_79b9_7f4a_7c15)
+            ^ k[1].wrapping_mul(0xc2b2_ae3d_27d4_eb4f)
+            ^ k[2].wrapping_mul(0x1656_67b1_9e37_79f9);
+        h ^= h >> 31;
+        h = h.wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        h ^= h >> 27;
+        h = h.wrapping_mul(0x94d0_49bb_1331_11eb);
+        h ^ (h >> 31)
+    };
+    let cap = (2 * vertices.len()).next_power_of_two().max(16);
+    let mask = cap - 1;
+    // A slot holds the index in its low 32 bits and the hash's high 32 bits
+    // above, so that a probe rarely has to fetch a vertex to compare keys.
+    // Vertex indices are < u32::MAX (checked by the caller): all ones is free.
+    let mut slots = vec![u64::MAX; cap];
+    let mut first = Vec::with_capacity(vertices.len());
+    for (i, v) in vertices.iter().enumerate() {
+        let k = key(v);
+        let hk = hash(k);
+        let tag = hk & !0xffff_ffff;
+        let mut h = hk as usize & mask;
+        let e = loop {
+            let s = slots[h];
+            if s == u64::MAX {
+                slots[h] = tag | i as u64;
+                break i as u32;
+            }
+            let j = s as u32;
+            if s & !0xffff_ffff == tag && key(&vertices[j as usize]) == k {
+                break j;
+            }
+            h = (h + 1) & mask;
+        };
+        first.push(e);
+    }
+    first
+}
+
 impl TriMesh {
     /// Validates vertices (mm) and triangles into a mesh: checks finiteness and
     /// index range, merges exactly coincident vertices, drops degenerate
@@ -204,18 +250,12 @@ impl TriMesh {
             }
         }
         // Merge exactly coincident vertices (+0.0 and -0.0 are the same position).
-        let key = |v: &[f64; 3]| v.map(|c| if c == 0.0 { 0u64 } else { c.to_bits() });
-        let mut first: HashMap<[u64; 3], u32> = HashMap::with_capacity(n);
-        let mut remap = Vec::with_capacity(n);
-        let mut merged = 0usize;
-        for (i, v) in vertices.iter().enumerate() {
-            let e = *first.entry(key(v)).or_insert(i as u32);
-            if e as usize != i {
-                merged += 1;
-            }
-            remap.push(e);
-        }
-        drop(first);
+        let remap = first_occurrences(&vertices);
+        let merged = remap
+            .iter()
+            .enumerate()
+            .filter(|&(i, &e)| e as usize != i)
+            .count();
         let mut kept_faces = Vec::with_capacity(faces.len());
         let mut dropped = 0usize;
         for t in &faces {
@@ -233,7 +273,7 @@ impl TriMesh {
                 new_index[i as usize] = 0;
             }
         }
-        let mut kept_vertices = Vec::new();
+        let mut kept_vertices = Vec::with_capacity(n);
         for (i, v) in vertices.iter().enumerate() {
             if new_index[i] == 0 {
                 new_index[i] = kept_vertices.len() as u32;
@@ -656,5 +696,37 @@ pub(crate) mod tests {
         assert_eq!(s.units_guess, Units::M);
         assert_eq!("M".parse::<Units>(), Ok(Units::M));
         assert!("inch".parse::<Units>().is_err());
+    }
+
+    #[test]
+    fn vertex_merge_table_finds_the_first_occurrence() {
+        use rand::{RngExt, SeedableRng};
+        let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        // Many repeats of a few hundred positions, with +0.0 / −0.0 variants.
+        let base: Vec<[f64; 3]> = (0..300)
+            .map(|_| {
+                [
+                    r.random_range(-2i32..3) as f64,
+                    r.random_range(-1.0..1.0),
+                    0.0,
+                ]
+            })
+            .collect();
+        let v: Vec<[f64; 3]> = (0..20_000)
+            .map(|_| {
+                let mut p = base[r.random_range(0..base.len())];
+                if r.random_range(0..2) == 0 {
+                    p = p.map(|c| if c == 0.0 { -0.0 } else { c });
+                }
+                p
+            })
+            .collect();
+        let key = |p: &[f64; 3]| p.map(|c| if c == 0.0 { 0u64 } else { c.to_bits() });
+        let mut first = std::collections::HashMap::new();
+        let expected: Vec<u32> = (0..v.len())
+            .map(|i| *first.entry(key(&v[i])).or_insert(i as u32))
+            .collect();
+        assert_eq!(first_occurrences(&v), expected);
+        assert!(first.len() <= 300 && first.len() > 200);
     }
 }
