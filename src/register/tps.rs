@@ -45,44 +45,35 @@ pub fn kernel(r2: f64) -> f64 {
 }
 
 /// `ln x` for a positive normal `x`, branch-free so that a loop over
-/// points vectorises: the algorithm of fdlibm's `__ieee754_log` (Sun
-/// Microsystems 1993; `x = 2ᵏ (1 + f)` with `√2/2 ≤ 1 + f < √2`,
-/// `ln(1 + f) = 2 atanh(f / (2 + f))` by a degree-14 minimax polynomial; error
-/// below 1 ulp), without its special cases (zero, negative, subnormal,
-/// infinite and NaN inputs give garbage: callers select them away).
+/// points vectorises. Textbook range reduction and series: `x = 2ᵉ m` with
+/// `√2/2 ≤ m < √2`, `ln m = 2 atanh s = 2 (s + s³/3 + s⁵/5 + …)` with
+/// `s = (m − 1)/(m + 1)`, `|s| ≤ 0.1716`, summed to `s²¹/21` (truncation
+/// below 1e-18 relative), and `e ln 2` split in two parts (Cody & Waite) so
+/// that its high part is exact. Zero, negative, subnormal, infinite and NaN
+/// inputs give garbage: callers select them away.
 #[inline(always)]
 fn ln_positive(x: f64) -> f64 {
-    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
-    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
-    const LG1: f64 = f64::from_bits(0x3fe5_5555_5555_5593);
-    const LG2: f64 = f64::from_bits(0x3fd9_9999_9997_fa04);
-    const LG3: f64 = f64::from_bits(0x3fd2_4924_9422_9359);
-    const LG4: f64 = f64::from_bits(0x3fcc_71c5_1d8e_78af);
-    const LG5: f64 = f64::from_bits(0x3fc7_4664_96cb_03de);
-    const LG6: f64 = f64::from_bits(0x3fc3_9a09_d078_c69f);
-    const LG7: f64 = f64::from_bits(0x3fc2_f112_df3e_5244);
+    // ln 2 = LN2_HI + LN2_LO, LN2_HI with its low 32 mantissa bits zero.
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_0000_0000);
+    const LN2_LO: f64 = 4.749_325_039_031_672_6e-7;
+    // 2⁵², for the exponent as f64 without an i64 → f64 conversion (AVX2 has none).
     const TWO52: f64 = 4_503_599_627_370_496.0;
-    let bits = x.to_bits() as i64;
-    let high = bits >> 32;
-    let biased = high >> 20;
-    let hx = high & 0x000f_ffff;
-    // Mantissa ≥ √2 − 1 (about): halve it and count one more in the exponent.
-    let i = (hx + 0x9_5f64) & 0x10_0000;
-    let m = f64::from_bits((((hx | (i ^ 0x3ff0_0000)) << 32) | (bits & 0xffff_ffff)) as u64);
-    // The exponent as f64 without an i64 → f64 conversion (none in AVX2).
-    let dk = (f64::from_bits(0x4330_0000_0000_0000 | (biased + (i >> 20)) as u64) - TWO52) - 1023.0;
-    let f = m - 1.0;
-    let s = f / (2.0 + f);
+    const MANTISSA: u64 = (1 << 52) - 1;
+    let bits = x.to_bits();
+    let m1 = f64::from_bits((bits & MANTISSA) | 0x3ff0_0000_0000_0000); // [1, 2)
+    let biased = f64::from_bits(0x4330_0000_0000_0000 | (bits >> 52)) - TWO52;
+    let big = m1 >= std::f64::consts::SQRT_2;
+    let m = if big { 0.5 * m1 } else { m1 };
+    let e = biased - 1023.0 + if big { 1.0 } else { 0.0 };
+    let s = (m - 1.0) / (m + 1.0);
     let z = s * s;
-    let w = z * z;
-    let t1 = w * (LG2 + w * (LG4 + w * LG6));
-    let t2 = z * (LG1 + w * (LG3 + w * (LG5 + w * LG7)));
-    let r = t2 + t1;
-    let hfsq = 0.5 * f * f;
-    let near_sqrt2 = ((hx - 0x6_147a) | (0x6_b851 - hx)) > 0;
-    let a = dk * LN2_HI - ((hfsq - (s * (hfsq + r) + dk * LN2_LO)) - f);
-    let b = dk * LN2_HI - ((s * (f - r) - dk * LN2_LO) - f);
-    if near_sqrt2 { a } else { b }
+    // 1 + z/3 + z²/5 + … + z¹⁰/21 (Horner).
+    let mut p = 1.0 / 21.0;
+    for k in (0..10).rev() {
+        p = p * z + 1.0 / (2 * k + 1) as f64;
+    }
+    let ln_m = 2.0 * s * p;
+    e * LN2_HI + (e * LN2_LO + ln_m)
 }
 
 /// [`kernel`] with [`ln_positive`]: equal to it within an ulp or two.
@@ -623,6 +614,7 @@ mod tests {
             assert!(e <= 2.0 * ulp || e < 1e-300, "ln {x}: {a} vs {b}");
         }
         assert_eq!(ln_positive(1.0), 0.0);
+        eprintln!("ln_positive: worst {worst:.2} ulp from the C library");
         assert!(worst <= 2.0, "{worst} ulp");
         assert_eq!(kernel_fast(0.0), 0.0);
         assert_eq!(kernel_fast(-0.0), 0.0);
