@@ -56,6 +56,20 @@ pub fn sample(img: &SliceImage<'_>, p: [f64; 2]) -> u8 {
         return 0;
     }
     let (bx, bz) = (floor(fx), floor(fz));
+    // Four equal neighbours (most of a slice: tissue or the inside of a
+    // passage) give that class whatever the weights: the same answer as
+    // the weighted vote below, without it.
+    let (i, k) = (bx as i64, bz as i64);
+    if i >= 0 && k >= 0 && i + 1 < g.nx as i64 && k + 1 < g.nz as i64 {
+        let (i, k) = (i as usize, k as usize);
+        let c = img.classes[[i, k]];
+        if img.classes[[i + 1, k]] == c
+            && img.classes[[i, k + 1]] == c
+            && img.classes[[i + 1, k + 1]] == c
+        {
+            return c.min(4);
+        }
+    }
     let (tx, tz) = (fx - bx, fz - bz);
     let mut w = [0.0f64; 5];
     for (dx, wx) in [(0, 1.0 - tx), (1, tx)] {
@@ -204,6 +218,55 @@ mod tests {
             pixel_mm: 0.25,
             nx: n,
             nz: n,
+        }
+    }
+
+    /// The weighted vote of [`sample`] without its shortcut.
+    fn sample_by_vote(img: &SliceImage<'_>, p: [f64; 2]) -> u8 {
+        let g = img.grid;
+        let fx = (p[0] - g.x0_mm) / g.pixel_mm;
+        let fz = (p[1] - g.z0_mm) / g.pixel_mm;
+        if !(fx > -1.0 && fz > -1.0 && fx < g.nx as f64 && fz < g.nz as f64) {
+            return 0;
+        }
+        let (bx, bz) = (fx.floor(), fz.floor());
+        let (tx, tz) = (fx - bx, fz - bz);
+        let mut w = [0.0f64; 5];
+        for (dx, wx) in [(0, 1.0 - tx), (1, tx)] {
+            for (dz, wz) in [(0, 1.0 - tz), (1, tz)] {
+                let (ix, iz) = (bx as i64 + dx, bz as i64 + dz);
+                if ix < 0 || iz < 0 || ix >= g.nx as i64 || iz >= g.nz as i64 {
+                    continue;
+                }
+                w[img.classes[[ix as usize, iz as usize]].min(4) as usize] += wx * wz;
+            }
+        }
+        if w[1] + w[2] + w[3] + w[4] < 0.5 {
+            return 0;
+        }
+        (1..5).fold(1, |b, c| if w[c] > w[b] { c } else { b }) as u8
+    }
+
+    #[test]
+    fn the_equal_neighbour_shortcut_gives_the_vote() {
+        let g = grid(23);
+        // Blocks of equal classes (values up to 6, clamped to 4) with edges.
+        let img = Array2::from_shape_fn((23, 23), |(i, j)| ((i / 4 + 2 * (j / 3)) % 7) as u8);
+        let s = SliceImage {
+            classes: img.view(),
+            grid: g,
+        };
+        let mut x: u64 = 0x2545_f491_4f6c_dd1d;
+        let mut unit = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let span = 23.0 * 0.25 + 1.0;
+        for _ in 0..200_000 {
+            let p = [g.x0_mm - 0.5 + span * unit(), g.z0_mm - 0.5 + span * unit()];
+            assert_eq!(sample(&s, p), sample_by_vote(&s, p), "{p:?}");
         }
     }
 
