@@ -14,13 +14,9 @@ mod common;
 use nalgebra::Vector3;
 use rayon::prelude::*;
 use rhinomorph::align::{ct, landmarks};
-use rhinomorph::io::{self, ReadLimits};
 use rhinomorph::prep::mask::{self, MaskParams};
-use rhinomorph::volume::Volume;
 
-const IDS: [&str; 9] = [
-    "P001", "P016", "P029", "P044", "P059", "P074", "P092", "P105", "P119",
-];
+use common::NASALSEG_CT_IDS as IDS;
 
 fn d(a: [f64; 3], b: [f64; 3]) -> f64 {
     (Vector3::from(a) - Vector3::from(b)).norm()
@@ -34,23 +30,7 @@ fn ct_landmarks_agree_with_the_label_landmarks_of_the_same_case() {
     let rows: Vec<(String, f64, f64, f64, f64, f64)> = IDS
         .par_iter()
         .map(|id| {
-            let f = io::read_volume(
-                root.join(format!("ct/{id}_img.nrrd")),
-                &ReadLimits::default(),
-            )
-            .unwrap()
-            .to_f64();
-            let img = Volume {
-                data: f.data.mapv(|v| v as f32),
-                geometry: f.geometry,
-            };
-            let labels = io::read_volume(
-                root.join(format!("labels/{id}_seg.nrrd")),
-                &ReadLimits::default(),
-            )
-            .unwrap()
-            .to_labels()
-            .unwrap();
+            let (img, labels) = common::nasalseg_ct_case(&root, id);
             let p = MaskParams::default();
             let (m, _) = mask::from_ct(&img, &p).unwrap();
             let lc = match ct::from_ct(&img, &m) {

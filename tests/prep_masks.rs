@@ -25,30 +25,12 @@ fn ct_outside_air_is_removed_and_the_cavity_kept_on_all_nine_cases() {
     let Some(root) = common::shared("data/nasalseg") else {
         return;
     };
-    let ids = [
-        "P001", "P016", "P029", "P044", "P059", "P074", "P092", "P105", "P119",
-    ];
+    let ids = common::NASALSEG_CT_IDS;
     let params = MaskParams::default();
     let scores: Vec<(String, f64, f64)> = ids
         .par_iter()
         .map(|id| {
-            let ct = io::read_volume(
-                root.join(format!("ct/{id}_img.nrrd")),
-                &ReadLimits::default(),
-            )
-            .unwrap()
-            .to_f64();
-            let ct = Volume {
-                data: ct.data.mapv(|v| v as f32),
-                geometry: ct.geometry,
-            };
-            let labels = io::read_volume(
-                root.join(format!("labels/{id}_seg.nrrd")),
-                &ReadLimits::default(),
-            )
-            .unwrap()
-            .to_labels()
-            .unwrap();
+            let (ct, labels) = common::nasalseg_ct_case(&root, id);
             let (m, report) = mask::from_ct(&ct, &params).unwrap();
             assert_eq!(
                 report.anterior_face,
@@ -89,9 +71,7 @@ fn ct_drop_sinuses_removes_the_maxillary_sinuses_and_keeps_the_cavity() {
     let Some(root) = common::shared("data/nasalseg") else {
         return;
     };
-    let ids = [
-        "P001", "P016", "P029", "P044", "P059", "P074", "P092", "P105", "P119",
-    ];
+    let ids = common::NASALSEG_CT_IDS;
     let params = MaskParams {
         drop_sinuses: true,
         ..Default::default()
@@ -99,23 +79,7 @@ fn ct_drop_sinuses_removes_the_maxillary_sinuses_and_keeps_the_cavity() {
     let scores: Vec<(String, f64, f64, f64, f64)> = ids
         .par_iter()
         .map(|id| {
-            let ct = io::read_volume(
-                root.join(format!("ct/{id}_img.nrrd")),
-                &ReadLimits::default(),
-            )
-            .unwrap()
-            .to_f64();
-            let ct = Volume {
-                data: ct.data.mapv(|v| v as f32),
-                geometry: ct.geometry,
-            };
-            let labels = io::read_volume(
-                root.join(format!("labels/{id}_seg.nrrd")),
-                &ReadLimits::default(),
-            )
-            .unwrap()
-            .to_labels()
-            .unwrap();
+            let (ct, labels) = common::nasalseg_ct_case(&root, id);
             let (m, _) = mask::from_ct(&ct, &params).unwrap();
             let before = score_sinus_case(&ct, &labels, &m, &params);
             let (d, _) = rhinomorph::align::ct::drop_sinuses(&m, &params).unwrap();

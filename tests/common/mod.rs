@@ -74,3 +74,38 @@ pub fn small_phantom_study(dir: &std::path::Path, name: &str) -> PathBuf {
     std::fs::write(&study, toml).unwrap();
     study
 }
+
+/// The 9 NasalSeg cases of `../shared/data/nasalseg` that have a CT.
+pub const NASALSEG_CT_IDS: [&str; 9] = [
+    "P001", "P016", "P029", "P044", "P059", "P074", "P092", "P105", "P119",
+];
+
+/// NasalSeg case `id` under `root` (`data/nasalseg`): its CT in HU (f32)
+/// and its label map, on the same grid.
+pub fn nasalseg_ct_case(
+    root: &std::path::Path,
+    id: &str,
+) -> (
+    rhinomorph::volume::Volume<f32>,
+    rhinomorph::volume::Volume<i32>,
+) {
+    use rhinomorph::io::{self, ReadLimits};
+    let f = io::read_volume(
+        root.join(format!("ct/{id}_img.nrrd")),
+        &ReadLimits::default(),
+    )
+    .unwrap()
+    .to_f64();
+    let ct = rhinomorph::volume::Volume {
+        data: f.data.mapv(|v| v as f32),
+        geometry: f.geometry,
+    };
+    let labels = io::read_volume(
+        root.join(format!("labels/{id}_seg.nrrd")),
+        &ReadLimits::default(),
+    )
+    .unwrap()
+    .to_labels()
+    .unwrap();
+    (ct, labels)
+}
