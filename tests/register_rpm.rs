@@ -170,7 +170,7 @@ fn recovers_a_smooth_warp_with_20_percent_outliers() {
         let to_outlier = r
             .correspondence
             .iter()
-            .filter(|c| c.is_some_and(|i| i >= n_in))
+            .filter(|c| c.is_some_and(|i| i as usize >= n_in))
             .count();
         assert!(
             to_outlier * 50 < n_in,

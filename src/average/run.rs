@@ -9,7 +9,7 @@ use crate::slice::SliceStack;
 use crate::template::{TemplateSlice, slice_key};
 use ndarray::Axis;
 use rayon::prelude::*;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 
 /// Decimated target points of a subject's slices, keyed by slice position.
 pub fn targets(
@@ -20,29 +20,48 @@ pub fn targets(
     crate::template::skeleton_points(skeleton, spacing_mm, cell_mm)
 }
 
+/// What registration reads of one subject: its decimated target points per
+/// slice and the slice positions that hold airway. Computed once per study
+/// (it is also the medoid's input), a quarter the size of the skeleton.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SubjectTargets {
+    /// Decimated skeleton points, keyed by slice position ([`targets`]).
+    pub points: BTreeMap<i64, Vec<[f64; 2]>>,
+    /// Keys of the slices with airway pixels.
+    pub present: BTreeSet<i64>,
+}
+
+impl SubjectTargets {
+    /// The targets of a subject's skeleton, decimated to cells of `cell_mm`.
+    pub fn of(skeleton: &[SliceSkeleton], spacing_mm: f64, cell_mm: f64) -> Self {
+        Self {
+            points: targets(skeleton, spacing_mm, cell_mm),
+            present: skeleton
+                .iter()
+                .filter(|s| s.airway_pixels > 0)
+                .map(|s| slice_key(s.y_mm, spacing_mm))
+                .collect(),
+        }
+    }
+}
+
 /// Registers one subject to every template slice it has (`None` where the
 /// subject has no slice at that position).
 pub fn register_subject(
     template: &[TemplateSlice],
-    skeleton: &[SliceSkeleton],
+    subject: &SubjectTargets,
     spacing_mm: f64,
     deformation: Deformation,
     params: &RegisterParams,
 ) -> Vec<Option<Registration>> {
-    let t = targets(skeleton, spacing_mm, params.point_spacing_mm);
-    let present: std::collections::BTreeSet<i64> = skeleton
-        .iter()
-        .filter(|s| s.airway_pixels > 0)
-        .map(|s| slice_key(s.y_mm, spacing_mm))
-        .collect();
     template
         .par_iter()
         .map(|ts| {
             let key = slice_key(ts.y_mm, spacing_mm);
-            if !present.contains(&key) {
+            if !subject.present.contains(&key) {
                 return None;
             }
-            let target = t.get(&key).map(Vec::as_slice).unwrap_or(&[]);
+            let target = subject.points.get(&key).map(Vec::as_slice).unwrap_or(&[]);
             Some(register(&ts.points, target, deformation, &params.rpm))
         })
         .collect()
@@ -116,12 +135,12 @@ pub struct Pass {
 /// Registers every subject (parallel over subjects and slices).
 pub fn register_all(
     template: &[TemplateSlice],
-    skeletons: &[&[SliceSkeleton]],
+    subjects: &[SubjectTargets],
     spacing_mm: f64,
     deformation: Deformation,
     params: &RegisterParams,
 ) -> Pass {
-    let regs: Vec<Vec<Option<Registration>>> = skeletons
+    let regs: Vec<Vec<Option<Registration>>> = subjects
         .par_iter()
         .map(|s| register_subject(template, s, spacing_mm, deformation, params))
         .collect();

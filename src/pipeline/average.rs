@@ -15,7 +15,8 @@
 //! sections beside the frequency atlas), `figures/template_sheet`.
 
 use super::prepare::{Input, Prepared, prepare, read_stack, write_stack};
-use crate::average::run::{Pass, add_subject, register_all, stack_grid};
+use super::skeleton_spill::SkeletonSpill;
+use crate::average::run::{Pass, SubjectTargets, add_subject, register_all, stack_grid};
 use crate::average::{AverageParams, Coverage};
 use crate::io::ReadLimits;
 use crate::register::{Deformation, RegisterParams};
@@ -24,9 +25,7 @@ use crate::report::table::Table;
 use crate::skeleton::SkeletonParams;
 use crate::skeleton::stack::{SliceSkeleton, slice_geometry};
 use crate::slice::{SliceParams, SliceStack};
-use crate::template::{
-    TemplateParams, TemplateSlice, check_symmetric_grid, medoid, skeleton_points, symmetrise,
-};
+use crate::template::{TemplateParams, TemplateSlice, check_symmetric_grid, medoid, symmetrise};
 use anyhow::Context;
 use ndarray::{Array3, Axis};
 use rayon::prelude::*;
@@ -82,7 +81,9 @@ pub struct OverlapRow {
 
 /// What the average produced.
 pub struct AverageOutcome {
-    /// Subjects used, in study order.
+    /// Subjects used, in study order. Their skeletons keep every field but
+    /// the points (moved to disk during the run, see
+    /// [`super::skeleton_spill`]).
     pub prepared: Vec<Prepared>,
     /// Subjects that failed.
     pub failed: Vec<Failed>,
@@ -211,13 +212,13 @@ fn template_stack(template: &[TemplateSlice], like: &SliceStack) -> SliceStack {
 fn run_pass(
     template: &[TemplateSlice],
     prepared: &[Prepared],
+    targets: &[SubjectTargets],
     study: &AverageStudy,
     deformation: Deformation,
     spacing: f64,
     grid: crate::average::warp::Grid,
 ) -> anyhow::Result<(Pass, Coverage)> {
-    let sk: Vec<&[SliceSkeleton]> = prepared.iter().map(|p| p.skeleton.as_slice()).collect();
-    let pass = register_all(template, &sk, spacing, deformation, &study.register);
+    let pass = register_all(template, targets, spacing, deformation, &study.register);
     let mut cov = Coverage::new(grid, template.iter().map(|t| t.y_mm).collect());
     for (k, p) in prepared.iter().enumerate() {
         let stack = read_stack(&p.stack_path)?;
@@ -249,7 +250,7 @@ pub fn run(study: &AverageStudy) -> anyhow::Result<AverageOutcome> {
 /// `pipeline::run`, which caches the per-subject stages.
 pub fn run_prepared(
     study: &AverageStudy,
-    prepared: Vec<Prepared>,
+    mut prepared: Vec<Prepared>,
     failed: Vec<Failed>,
 ) -> anyhow::Result<AverageOutcome> {
     study.template.validate()?;
@@ -268,10 +269,17 @@ pub fn run_prepared(
             .unwrap_or_default()
     );
     let spacing = study.slice.spacing_mm;
-    let pts: Vec<_> = prepared
+    // What registration reads of each subject; the skeleton points go to
+    // disk until feature matching (memory flat in the number of subjects).
+    let targets: Vec<SubjectTargets> = prepared
         .iter()
-        .map(|p| skeleton_points(&p.skeleton, spacing, study.register.point_spacing_mm))
+        .map(|p| SubjectTargets::of(&p.skeleton, spacing, study.register.point_spacing_mm))
         .collect();
+    let spill = SkeletonSpill::new()?;
+    for (k, p) in prepared.iter_mut().enumerate() {
+        spill.put(k, &mut p.skeleton)?;
+    }
+    let pts: Vec<_> = targets.iter().map(|t| &t.points).collect();
     let (m, _) = medoid(&pts, study.template.missing_slice_penalty_mm)?;
     let template_subject = prepared[m].id.clone();
     let medoid_stack = read_stack(&prepared[m].stack_path)?;
@@ -312,7 +320,7 @@ pub fn run_prepared(
     let mut main = None;
     for d in deformations {
         let t0 = std::time::Instant::now();
-        let (pass, cov) = run_pass(&template, &prepared, study, d, spacing, grid)?;
+        let (pass, cov) = run_pass(&template, &prepared, &targets, study, d, spacing, grid)?;
         tracing::info!(
             "pass {}: {:.1} s, {} iterations in all",
             d.label(),
@@ -346,7 +354,9 @@ pub fn run_prepared(
         st.classes = median;
         template = template_from_stack(&st, study)
             .with_context(|| format!("template iteration {}", it + 1))?;
-        let (p, c) = run_pass(&template, &prepared, study, main_def, spacing, grid)?;
+        let (p, c) = run_pass(
+            &template, &prepared, &targets, study, main_def, spacing, grid,
+        )?;
         main = p;
         coverage = c;
     }
@@ -374,20 +384,20 @@ pub fn run_prepared(
     }
     let mean_ams_choana_mm =
         prepared.iter().map(|p| p.ams_choana_mm).sum::<f64>() / prepared.len() as f64;
-    let features: Vec<_> = prepared
-        .iter()
-        .enumerate()
-        .flat_map(|(k, p)| {
-            crate::average::features::match_subject(
-                &p.id,
-                &template,
-                &main.regs[k],
-                &p.skeleton,
-                spacing,
-                &study.average.features,
-            )
-        })
-        .collect();
+    drop(targets);
+    let mut features = Vec::new();
+    for (k, p) in prepared.iter().enumerate() {
+        let skeleton = spill.get(k, &p.skeleton)?;
+        features.extend(crate::average::features::match_subject(
+            &p.id,
+            &template,
+            &main.regs[k],
+            &skeleton,
+            spacing,
+            &study.average.features,
+        ));
+    }
+    drop(spill);
     let mut avg = template_stack(&template, &medoid_stack);
     avg.classes = coverage.median(study.average.median_fraction, study.average.filter_sigma_mm);
     let sk: Vec<&[SliceSkeleton]> = prepared.iter().map(|p| p.skeleton.as_slice()).collect();

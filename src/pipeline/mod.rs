@@ -9,3 +9,4 @@ pub mod export;
 pub mod prepare;
 pub mod run;
 pub mod shape;
+pub mod skeleton_spill;

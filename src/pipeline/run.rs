@@ -449,7 +449,7 @@ fn execute(
     if target.mode(Stage::Average) == Mode::Skip {
         return r.finish(&prep.rows);
     }
-    let avg = r.average(&prep)?;
+    let avg = r.average(&mut prep)?;
     let subjects_csv = match target.mode(Stage::Csa) {
         Mode::Skip => None,
         _ => {
@@ -824,8 +824,10 @@ impl Runner<'_> {
             )
     }
 
-    /// Stage 2, average: the template, registrations and median mask.
-    fn average(&mut self, prep: &PrepareOut) -> anyhow::Result<AverageOut> {
+    /// Stage 2, average: the template, registrations and median mask. The
+    /// subjects' skeletons are moved into it (no later stage reads them),
+    /// so they are held once and dropped with the average.
+    fn average(&mut self, prep: &mut PrepareOut) -> anyhow::Result<AverageOut> {
         let (study, opts, input) = (self.study, self.opts, self.input);
         let p = &study.params;
         let rows = &prep.rows;
@@ -850,7 +852,17 @@ impl Runner<'_> {
                     .join(","),
             )
             .finish();
-        let used: Vec<Prepared> = prep.prepared.iter().map(|(_, p)| p.clone()).collect();
+        let used: Vec<Prepared> = prep
+            .prepared
+            .iter_mut()
+            .map(|(_, p)| {
+                let skeleton = std::mem::take(&mut p.skeleton);
+                Prepared {
+                    skeleton,
+                    ..p.clone()
+                }
+            })
+            .collect();
         let failed: Vec<super::average::Failed> = rows
             .iter()
             .filter_map(|r| {

@@ -178,8 +178,10 @@ pub struct Registration {
     /// Deformed control points `Y` (K, mm).
     pub control: Vec<[f64; 2]>,
     /// Final correspondence: for each template point, the target point with
-    /// the largest match weight, or `None` when the outlier class wins.
-    pub correspondence: Vec<Option<usize>>,
+    /// the largest match weight, or `None` when the outlier class wins
+    /// (`u32`: one is kept per template point of every slice of every
+    /// subject, so its size is part of the average's per-subject memory).
+    pub correspondence: Vec<Option<u32>>,
     /// Mean distance from each deformed template point to the nearest target point, mm.
     pub mean_dist_mm: f64,
     /// Mean distance from each target point to the nearest deformed template point, mm.
@@ -454,7 +456,7 @@ pub fn register(
                     });
             // The outlier class wins when the inlier weights sum below ½.
             let inlier: f64 = vals.iter().sum();
-            best.filter(|_| inlier > 0.5).map(|(i, _)| i as usize)
+            best.filter(|_| inlier > 0.5).map(|(i, _)| i)
         })
         .collect();
     Registration {

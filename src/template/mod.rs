@@ -396,10 +396,10 @@ pub fn stack_distance(
 
 /// The medoid: index of the subject with the smallest summed distance to
 /// all others (first on ties), and every subject's sum.
-pub fn medoid(
-    subjects: &[BTreeMap<i64, Vec<[f64; 2]>>],
-    penalty_mm: f64,
-) -> Result<(usize, Vec<f64>), TemplateError> {
+pub fn medoid<S>(subjects: &[S], penalty_mm: f64) -> Result<(usize, Vec<f64>), TemplateError>
+where
+    S: std::borrow::Borrow<BTreeMap<i64, Vec<[f64; 2]>>> + Sync,
+{
     let n = subjects.len();
     if n == 0 {
         return Err(TemplateError::NoSubjects);
@@ -409,7 +409,7 @@ pub fn medoid(
         .collect();
     let d: Vec<f64> = pairs
         .par_iter()
-        .map(|&(i, j)| stack_distance(&subjects[i], &subjects[j], penalty_mm))
+        .map(|&(i, j)| stack_distance(subjects[i].borrow(), subjects[j].borrow(), penalty_mm))
         .collect();
     let mut sums = vec![0.0; n];
     for (&(i, j), v) in pairs.iter().zip(&d) {
