@@ -66,24 +66,25 @@ pub fn iso_surface_padded(
 /// `d = 1 … 7` (bits x, y, z of the offset to the upper end; slot 0 unused).
 const SLOTS: usize = 8;
 /// An edge without a vertex yet.
-const NONE: u32 = u32::MAX;
+pub(super) const NONE: u32 = u32::MAX;
 
 /// Vertex ids of the crossed edges whose lower end lies on one lattice plane
 /// `k`, indexed by `(j + 1) · (n0 + 2) + (i + 1)` and the edge direction.
-struct Slab {
-    ids: Vec<u32>,
+pub(super) struct Slab {
+    pub(super) ids: Vec<u32>,
     /// Entries set since the last clear (cheaper to reset than the whole slab).
-    touched: Vec<u32>,
+    pub(super) touched: Vec<u32>,
 }
 
 impl Slab {
-    fn new(points: usize) -> Self {
+    /// A slab of `entries` (lattice points × edge slots) without vertices.
+    pub(super) fn new(entries: usize) -> Self {
         Self {
-            ids: vec![NONE; points * SLOTS],
+            ids: vec![NONE; entries],
             touched: Vec::new(),
         }
     }
-    fn clear(&mut self) {
+    pub(super) fn clear(&mut self) {
         for &t in &self.touched {
             self.ids[t as usize] = NONE;
         }
@@ -91,18 +92,134 @@ impl Slab {
     }
 }
 
+/// The mixed cubes of a padded lattice (corners on both sides of the
+/// level), visited in a fixed order: `k` outermost, `i` innermost. Shared by
+/// marching tetrahedra and [`super::cubes`].
+///
+/// Cubes whose eight corners are on one side are skipped by one bit of a
+/// precomputed mask (63 cubes along k per word, from bit columns of the
+/// padded inside mask).
+pub(super) struct MixedCubes {
+    /// Inside bits of the padded lattice (p = index + 1) by columns along k:
+    /// word `q` of column (p_i, p_j) holds the planes p_k = 63 q … 63 q + 63,
+    /// so consecutive words overlap by one plane and the two planes of a cube
+    /// are always in one word. Layout [q][p_j][p_i]: a sweep along i reads
+    /// consecutive words.
+    bits: Vec<u64>,
+    /// Bit b of `mixed[at(q, p_j, p_i)]` for the cube whose lower corner is
+    /// (p_i, p_j, 63 q + b), b < 63.
+    mixed: Vec<u64>,
+    dims: [usize; 3],
+}
+
+/// What a sweep over [`MixedCubes`] does at each cube layer and cube.
+pub(super) trait CubeVisitor {
+    /// Cube layer `k` (planes `k` and `k + 1`, −1 … n2 − 1) begins; called
+    /// for every layer, mixed cubes or not.
+    fn layer(&mut self, k: i64);
+    /// The mixed cube with lower corner `o` (array index, −1 … n − 1 per
+    /// axis) and inside bits `code` (corner `c` = bits x, y, z of its offset).
+    fn cube(&mut self, o: [i64; 3], code: u32);
+}
+
+impl MixedCubes {
+    /// The mixed cubes of `data` (standard layout, shape `dims`, all > 0):
+    /// inside = value > `level`, below the level outside the array.
+    pub(super) fn new(data: &[f64], dims: [usize; 3], level: f64) -> Self {
+        let [n0, n1, n2] = dims;
+        let (p0, p1, p2) = (n0 + 2, n1 + 2, n2 + 2);
+        let nw = (p2 - 2) / 63 + 1;
+        let at = |q: usize, pj: usize, pi: usize| (q * p1 + pj) * p0 + pi;
+        let mut bits = vec![0u64; nw * p1 * p0];
+        for i in 0..n0 {
+            for j in 0..n1 {
+                let src = &data[(i * n1 + j) * n2..][..n2];
+                for q in 0..nw {
+                    let mut w = 0u64;
+                    for b in 0..64 {
+                        let pk = 63 * q + b;
+                        if (1..=n2).contains(&pk) {
+                            w |= u64::from(src[pk - 1] > level) << b;
+                        }
+                    }
+                    bits[at(q, j + 1, i + 1)] = w;
+                }
+            }
+        }
+        let mut mixed = vec![0u64; nw * p1 * p0];
+        for q in 0..nw {
+            for pj in 0..p1 - 1 {
+                for pi in 0..p0 - 1 {
+                    let (a, b, c, d) = (
+                        bits[at(q, pj, pi)],
+                        bits[at(q, pj, pi + 1)],
+                        bits[at(q, pj + 1, pi)],
+                        bits[at(q, pj + 1, pi + 1)],
+                    );
+                    let (all, any) = (a & b & c & d, a | b | c | d);
+                    let uniform = (all & (all >> 1)) | (!any & !(any >> 1));
+                    mixed[at(q, pj, pi)] = !uniform & ((1u64 << 63) - 1);
+                }
+            }
+        }
+        Self { bits, mixed, dims }
+    }
+
+    /// Number of mixed cubes.
+    pub(super) fn count(&self) -> usize {
+        self.mixed.iter().map(|m| m.count_ones() as usize).sum()
+    }
+
+    /// Visits every layer and every mixed cube in order.
+    pub(super) fn visit(&self, v: &mut impl CubeVisitor) {
+        let [n0, n1, n2] = self.dims;
+        let (p0, p1) = (n0 + 2, n1 + 2);
+        let at = |q: usize, pj: usize, pi: usize| (q * p1 + pj) * p0 + pi;
+        let bits = &self.bits;
+        for k in -1..n2 as i64 {
+            v.layer(k);
+            let pk = (k + 1) as usize;
+            let (q, b) = (pk / 63, pk % 63);
+            for j in -1..n1 as i64 {
+                let pj = (j + 1) as usize;
+                let row = &self.mixed[at(q, pj, 0)..at(q, pj, p0 - 1)];
+                for (pi, &m) in row.iter().enumerate() {
+                    if (m >> b) & 1 == 0 {
+                        continue;
+                    }
+                    let column = |pj: usize, pi: usize| ((bits[at(q, pj, pi)] >> b) & 3) as u32;
+                    let (c0, c1, c2, c3) = (
+                        column(pj, pi),
+                        column(pj, pi + 1),
+                        column(pj + 1, pi),
+                        column(pj + 1, pi + 1),
+                    );
+                    // Corner bits x, y, z: columns 0–3 at plane k, + 4 at k + 1.
+                    let code = (c0 & 1)
+                        | ((c1 & 1) << 1)
+                        | ((c2 & 1) << 2)
+                        | ((c3 & 1) << 3)
+                        | ((c0 >> 1) << 4)
+                        | ((c1 >> 1) << 5)
+                        | ((c2 >> 1) << 6)
+                        | ((c3 >> 1) << 7);
+                    v.cube([pi as i64 - 1, j, k], code);
+                }
+            }
+        }
+    }
+}
+
 /// The raw vertices and triangles (before [`TriMesh::new`] merges coincident
 /// vertices and drops degenerate triangles).
 ///
-/// Cubes are visited with `k` outermost and `i` innermost, the six
+/// Cubes are visited in the order of [`MixedCubes::visit`], the six
 /// tetrahedra of a cube in [`TETS`] order, and a crossing vertex is created
 /// the first time one of its tetrahedra asks for it, so the output order is
 /// fixed by the lattice alone. Each lattice edge joins a corner `c` to
 /// `c | d` (the Kuhn tetrahedra are chains of corners), so it is stored at
 /// its lower end and direction `d` in the slab of that end's plane: cube
-/// layer `k` uses the planes `k` and `k + 1` only. Cubes whose eight corners
-/// are on one side are skipped by one bit of a precomputed mask (63 cubes
-/// along k per word, from bit columns of the padded inside mask).
+/// layer `k` uses the planes `k` and `k + 1` only.
 fn extract(
     values: &Array3<f64>,
     geometry: &Geometry,
@@ -118,48 +235,8 @@ fn extract(
     let values = values.as_standard_layout();
     let data = values.as_slice().expect("standard layout");
     let dims = [n0 as i64, n1 as i64, n2 as i64];
-    // Inside bits of the padded lattice (p = index + 1) by columns along k:
-    // word `q` of column (p_i, p_j) holds the planes p_k = 63 q … 63 q + 63,
-    // so consecutive words overlap by one plane and the two planes of a cube
-    // are always in one word. Layout [q][p_j][p_i]: a sweep along i reads
-    // consecutive words.
-    let (p0, p1, p2) = (n0 + 2, n1 + 2, n2 + 2);
-    let nw = (p2 - 2) / 63 + 1;
-    let at = |q: usize, pj: usize, pi: usize| (q * p1 + pj) * p0 + pi;
-    let mut bits = vec![0u64; nw * p1 * p0];
-    for i in 0..n0 {
-        for j in 0..n1 {
-            let src = &data[(i * n1 + j) * n2..][..n2];
-            for q in 0..nw {
-                let mut w = 0u64;
-                for b in 0..64 {
-                    let pk = 63 * q + b;
-                    if (1..=n2).contains(&pk) {
-                        w |= u64::from(src[pk - 1] > level) << b;
-                    }
-                }
-                bits[at(q, j + 1, i + 1)] = w;
-            }
-        }
-    }
-    // Mixed cubes: bit b of `mixed[at(q, p_j, p_i)]` for the cube whose lower
-    // corner is (p_i, p_j, 63 q + b), b < 63.
-    let mut mixed = vec![0u64; nw * p1 * p0];
-    for q in 0..nw {
-        for pj in 0..p1 - 1 {
-            for pi in 0..p0 - 1 {
-                let (a, b, c, d) = (
-                    bits[at(q, pj, pi)],
-                    bits[at(q, pj, pi + 1)],
-                    bits[at(q, pj + 1, pi)],
-                    bits[at(q, pj + 1, pi + 1)],
-                );
-                let (all, any) = (a & b & c & d, a | b | c | d);
-                let uniform = (all & (all >> 1)) | (!any & !(any >> 1));
-                mixed[at(q, pj, pi)] = !uniform & ((1u64 << 63) - 1);
-            }
-        }
-    }
+    let cubes = MixedCubes::new(data, [n0, n1, n2], level);
+    let (p0, p1) = (n0 + 2, n1 + 2);
     let pad_s = |q: [i64; 3]| -> f64 {
         let mut s = f64::INFINITY;
         for a in 0..3 {
@@ -178,53 +255,50 @@ fn extract(
         }
     };
     // About 3.5 triangles and 1.8 new vertices per mixed cube on smooth fields.
-    let n_mixed: usize = mixed.iter().map(|m| m.count_ones() as usize).sum();
+    let n_mixed = cubes.count();
     verts.reserve(2 * n_mixed);
     faces.reserve(4 * n_mixed);
-    let mut slabs = [Slab::new(p0 * p1), Slab::new(p0 * p1)];
-    for k in -1..n2 as i64 {
-        // Plane k + 1 is new; its slab held plane k − 1, which is done.
-        slabs[((k + 2) & 1) as usize].clear();
-        let pk = (k + 1) as usize;
-        let (q, b) = (pk / 63, pk % 63);
-        for j in -1..n1 as i64 {
-            let pj = (j + 1) as usize;
-            let row = &mixed[at(q, pj, 0)..at(q, pj, p0 - 1)];
-            for (pi, &m) in row.iter().enumerate() {
-                if (m >> b) & 1 == 0 {
-                    continue;
-                }
-                let column = |pj: usize, pi: usize| ((bits[at(q, pj, pi)] >> b) & 3) as u32;
-                let (c0, c1, c2, c3) = (
-                    column(pj, pi),
-                    column(pj, pi + 1),
-                    column(pj + 1, pi),
-                    column(pj + 1, pi + 1),
-                );
-                // Corner bits x, y, z: columns 0–3 at plane k, + 4 at k + 1.
-                let code = (c0 & 1)
-                    | ((c1 & 1) << 1)
-                    | ((c2 & 1) << 2)
-                    | ((c3 & 1) << 3)
-                    | ((c0 >> 1) << 4)
-                    | ((c1 >> 1) << 5)
-                    | ((c2 >> 1) << 6)
-                    | ((c3 >> 1) << 7);
-                cube(
-                    [pi as i64 - 1, j, k],
-                    code,
-                    &val,
-                    &pad_s,
-                    geometry,
-                    level,
-                    p0,
-                    &mut slabs,
-                    &mut verts,
-                    &mut faces,
-                );
-            }
+    struct Tets<'a, V, P> {
+        val: V,
+        pad_s: P,
+        geometry: &'a Geometry,
+        level: f64,
+        p0: usize,
+        slabs: [Slab; 2],
+        verts: &'a mut Vec<[f64; 3]>,
+        faces: &'a mut Vec<[u32; 3]>,
+    }
+    impl<V: Fn([i64; 3]) -> f64, P: Fn([i64; 3]) -> f64> CubeVisitor for Tets<'_, V, P> {
+        fn layer(&mut self, k: i64) {
+            // Plane k + 1 is new; its slab held plane k − 1, which is done.
+            self.slabs[((k + 2) & 1) as usize].clear();
+        }
+        fn cube(&mut self, o: [i64; 3], code: u32) {
+            cube(
+                o,
+                code,
+                &self.val,
+                &self.pad_s,
+                self.geometry,
+                self.level,
+                self.p0,
+                &mut self.slabs,
+                self.verts,
+                self.faces,
+            );
         }
     }
+    let mut t = Tets {
+        val,
+        pad_s,
+        geometry,
+        level,
+        p0,
+        slabs: [Slab::new(p0 * p1 * SLOTS), Slab::new(p0 * p1 * SLOTS)],
+        verts: &mut verts,
+        faces: &mut faces,
+    };
+    cubes.visit(&mut t);
     (verts, faces)
 }
 

@@ -43,6 +43,7 @@
 //!    caller refuses to write a defective mesh unless told to).
 //!
 pub mod check;
+pub mod cubes;
 pub mod decimate;
 pub mod field;
 pub mod handles;
