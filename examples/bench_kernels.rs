@@ -19,10 +19,12 @@
 //!   Zhang–Suen table.
 //! - `thin_stack`: thinning of every slice of P001's coronal stack (default slice
 //!   grid), rayon over slices.
-//! - `marching`: the iso-surface (marching tetrahedra) of the signed-distance
-//!   field of the average stack as `surface_from_stack` builds it, and the
+//! - `marching`: the iso-surface (marching cubes, and as
+//!   `marching_tetrahedra` the tetrahedra it replaced, timed interleaved) of
+//!   the signed-distance field of the average stack as `surface_from_stack`
+//!   builds it, and the
 //!   whole `surface_from_stack` (field, iso-surface, components, Taubin smoothing,
-//!   checks).
+//!   checks); `marching_kernel`: the two iso-surfaces only.
 //! - `tps_warp`: TPS fit (40-ish control points) + backward warp of one slice
 //!   (P044 at y = 30 mm onto P001's grid), map evaluated at every pixel (step 1)
 //!   and every 4th pixel (step 4, what `average` does).
@@ -44,7 +46,9 @@ use rhinomorph::prep::morph::{self, BorderMode};
 use rhinomorph::register::{Deformation, RegisterParams, Tps2, decimate, register};
 use rhinomorph::skeleton::{Method, Side, SkeletonParams, slice_geometry, thin};
 use rhinomorph::slice::SliceStack;
-use rhinomorph::surface::{SurfaceParams, cut_slices, field, marching, surface_from_stack};
+use rhinomorph::surface::{
+    SurfaceParams, cubes, cut_slices, field, marching, surface_from_stack,
+};
 use rhinomorph::template::{TemplateParams, TemplateSlice, symmetrise};
 use rhinomorph::volume::{Geometry, Volume};
 use serde_json::{Value, json};
@@ -282,7 +286,7 @@ fn run(a: &Args) -> Result<Vec<Value>> {
         }
     }
 
-    if has("marching") {
+    if has("marching") || has("marching_kernel") {
         if !a.average.exists() {
             eprintln!(
                 "marching: {} is absent (run analyses/bench/average_hyperfine.sh or give --average); skipped",
@@ -291,16 +295,20 @@ fn run(a: &Args) -> Result<Vec<Value>> {
         } else {
             let (stack, ams) = read_stack_scaled(&a.average)?;
             let p = SurfaceParams::default();
-            res.push(marching_bench(&stack, ams, &p, n, &o)?);
-            let (b, runs, s) = best(1, || surface_from_stack(&stack, ams, &p));
-            let s = s?;
-            res.push(result(
-                "surface_from_stack",
-                "average of the 27 NasalSeg cases",
-                (b, runs),
-                json!({"triangles": s.mesh.faces().len(), "vertices": s.mesh.vertices().len()}),
-            ));
+            res.extend(marching_bench(&stack, ams, &p, n, &o)?);
         }
+    }
+    if has("marching") && a.average.exists() {
+        let (stack, ams) = read_stack_scaled(&a.average)?;
+        let p = SurfaceParams::default();
+        let (b, runs, s) = best(1, || surface_from_stack(&stack, ams, &p));
+        let s = s?;
+        res.push(result(
+            "surface_from_stack",
+            "average of the 27 NasalSeg cases",
+            (b, runs),
+            json!({"triangles": s.mesh.faces().len(), "vertices": s.mesh.vertices().len()}),
+        ));
     }
 
     if has("tps_warp") || has("tps_rpm") {
@@ -422,7 +430,7 @@ fn marching_bench(
     p: &SurfaceParams,
     n: usize,
     o: &dyn Fn(&str) -> PathBuf,
-) -> Result<Value> {
+) -> Result<Vec<Value>> {
     let k = ams / rhinomorph::align::transform::NORMALISED_AMS_CHOANA_MM;
     let (i_in, i_out) = cut_slices(stack, p)?;
     let full = field::signed_distance(stack, i_in, i_out, k, p.distance_clamp_mm);
@@ -437,16 +445,48 @@ fn marching_bench(
     ];
     let g = Geometry::from_spacing([px, s, px], origin)?;
     write_f64(&o("average_field.f64"), values.iter().copied());
-    let (b, runs, m) = best(n, || {
-        marching::iso_surface_padded(&values, &g, 0.0, [0.5, 0.0, 0.5])
-    });
-    let m = m?;
-    Ok(result(
-        "marching",
-        "average of the 27 NasalSeg cases (signed distance field)",
-        (b, runs),
-        json!({"shape": values.shape(), "spacing_mm": [px, s, px], "file": "average_field.f64",
-               "triangles": m.faces().len(), "vertices": m.vertices().len(),
-               "algorithm": "marching tetrahedra (6 tetrahedra per cube)"}),
-    ))
+    // Marching cubes (what surface_from_stack uses) and marching tetrahedra
+    // (before it), interleaved run by run so that both see the same load.
+    let (mut t_cubes, mut t_tets) = (Vec::new(), Vec::new());
+    let (mut cubes, mut tets) = (None, None);
+    // One untimed run of each first (the case table is made on first use,
+    // and the allocator's pages are warm for every timed run, as they are
+    // for the Python peer after its first run).
+    let t = Instant::now();
+    cubes::iso_surface_padded(&values, &g, 0.0, [0.5, 0.0, 0.5])?;
+    let first_cubes_s = t.elapsed().as_secs_f64();
+    marching::iso_surface_padded(&values, &g, 0.0, [0.5, 0.0, 0.5])?;
+    for _ in 0..n {
+        let (_, t, m) = best(1, || {
+            cubes::iso_surface_padded(&values, &g, 0.0, [0.5, 0.0, 0.5])
+        });
+        t_cubes.extend(t);
+        cubes = Some(m?);
+        let (_, t, m) = best(1, || {
+            marching::iso_surface_padded(&values, &g, 0.0, [0.5, 0.0, 0.5])
+        });
+        t_tets.extend(t);
+        tets = Some(m?);
+    }
+    let (cubes, tets) = (cubes.unwrap(), tets.unwrap());
+    let min = |t: &[f64]| t.iter().cloned().fold(f64::INFINITY, f64::min);
+    Ok(vec![
+        result(
+            "marching",
+            "average of the 27 NasalSeg cases (signed distance field)",
+            (min(&t_cubes), t_cubes),
+            json!({"shape": values.shape(), "spacing_mm": [px, s, px], "file": "average_field.f64",
+                   "triangles": cubes.faces().len(), "vertices": cubes.vertices().len(),
+                   "first_run_s": first_cubes_s,
+                   "algorithm": "marching cubes (face-consistent table, asymptotic decider)"}),
+        ),
+        result(
+            "marching_tetrahedra",
+            "average of the 27 NasalSeg cases (signed distance field)",
+            (min(&t_tets), t_tets),
+            json!({"shape": values.shape(), "spacing_mm": [px, s, px],
+                   "triangles": tets.faces().len(), "vertices": tets.vertices().len(),
+                   "algorithm": "marching tetrahedra (6 tetrahedra per cube)"}),
+        ),
+    ])
 }
