@@ -627,7 +627,9 @@ fn decimation_reaches_the_target_closed_with_planar_shared_caps_volume_and_shape
     let st = tubes(40, Some(25), None);
     let full = surface_from_stack(&st, 48.0, &SurfaceParams::default()).unwrap();
     let n = full.report.triangles;
-    let target = 4000;
+    // ~21 000 triangles from marching cubes (the tetrahedra made ~3× more,
+    // with a target of 4000): decimated more than 8-fold either way.
+    let target = 2500;
     let t = std::time::Instant::now();
     let s = surface_from_stack(
         &st,
@@ -767,7 +769,8 @@ fn export_cli_decimates_and_removes_handles_with_the_numbers_in_json_and_gltf_ex
     let n = r["triangles"].as_u64().unwrap();
     assert!((2900..=3000).contains(&n), "{n}");
     assert_eq!(r["decimation"]["triangles_after"], n);
-    assert!(r["decimation"]["triangles_before"].as_u64().unwrap() > 30_000);
+    // Marching cubes: ~21 000 (the tetrahedra made > 30 000).
+    assert!(r["decimation"]["triangles_before"].as_u64().unwrap() > 18_000);
     assert_eq!(r["handles"]["genus_before"], 1);
     assert_eq!(r["handles"]["genus_after"], 0);
     assert_eq!(r["genus"], 0);

@@ -15,9 +15,11 @@
 //!    sampled in-plane every [`SurfaceParams::field_step`] pixels.
 //! 3. **Iso-surface** in the **true-size aligned frame** (mm; origin AMS,
 //!    +x patient left, +y AMS→choana, +z superior; normalised × AMS–choana /
-//!    60) by marching tetrahedra ([`marching::iso_surface_padded`]) with the
-//!    two end slices closed exactly on their planes: the caps are planar by
-//!    construction and share their rim vertices with the wall.
+//!    60) by marching cubes with a face-consistent table
+//!    ([`cubes::iso_surface_padded`]; marching tetrahedra with
+//!    [`SurfaceParams::extractor`]) with the two end slices closed exactly on
+//!    their planes: the caps are planar by construction and share their rim
+//!    vertices with the wall.
 //! 4. **Components**: components smaller than
 //!    [`SurfaceParams::min_component_fraction`] of the largest (by |volume|)
 //!    are removed and reported; if more than one remains the stack is in
@@ -87,8 +89,9 @@ pub struct SurfaceParams {
     /// In-plane sampling step of the field, in stack pixels: the signed
     /// distance (computed on the full pixel grid) is taken at every
     /// `field_step`-th pixel in x and z before the iso-surface, which divides
-    /// the triangle count by about `field_step²` (1 = every pixel: ~1 M
-    /// triangles for a real airway at 0.25 mm pixels; 2 = ~0.35 M, but
+    /// the triangle count by about `field_step²` (1 = every pixel: ~0.35 M
+    /// triangles for a real airway at 0.25 mm pixels by marching cubes, ~1 M
+    /// by marching tetrahedra; 2 = a third of that, but
     /// features of one or two pixels at odd pixel positions are lost:
     /// NasalSeg P044 measured 1.0 mm from its stack at 2 against 0.55 mm at 1).
     pub field_step: usize,
@@ -99,6 +102,40 @@ pub struct SurfaceParams {
     /// air bridges cut, thin tissue pillars filled, on the stack before
     /// meshing); `None` = keep every handle (the genus is reported).
     pub remove_handles_mm: Option<f64>,
+    /// Iso-surface algorithm of step 3: `cubes` (marching cubes,
+    /// [`cubes`]; ~0.35 M triangles for a real airway at field step 1) or
+    /// `tetrahedra` (marching tetrahedra, [`marching`]; ~3× the triangles,
+    /// the extractor before issue 13).
+    pub extractor: Extractor,
+}
+
+/// The iso-surface algorithm of [`SurfaceParams::extractor`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Extractor {
+    /// Marching cubes with a face-consistent table ([`cubes`]).
+    #[default]
+    Cubes,
+    /// Marching tetrahedra, 6 per cube ([`marching`]).
+    Tetrahedra,
+}
+
+impl Extractor {
+    /// The iso-surface of `values` at `level` (see [`cubes::iso_surface_padded`]).
+    pub fn iso_surface_padded(
+        self,
+        values: &ndarray::Array3<f64>,
+        geometry: &Geometry,
+        level: f64,
+        pad_fraction: [f64; 3],
+    ) -> Result<TriMesh, MeshError> {
+        match self {
+            Extractor::Cubes => cubes::iso_surface_padded(values, geometry, level, pad_fraction),
+            Extractor::Tetrahedra => {
+                marching::iso_surface_padded(values, geometry, level, pad_fraction)
+            }
+        }
+    }
 }
 
 impl Default for SurfaceParams {
@@ -117,6 +154,7 @@ impl Default for SurfaceParams {
             field_step: 1,
             target_triangles: None,
             remove_handles_mm: None,
+            extractor: Extractor::Cubes,
         }
     }
 }
@@ -641,7 +679,9 @@ fn raw_genus(
             message: e.to_string(),
         }
     })?;
-    let raw = marching::iso_surface_padded(&values, &g, 0.0, [0.5, 0.0, 0.5])?;
+    let raw = params
+        .extractor
+        .iso_surface_padded(&values, &g, 0.0, [0.5, 0.0, 0.5])?;
     let (comp, n) = check::components(raw.vertices().len(), raw.faces());
     let mut count = vec![0usize; n];
     for &c in &comp {
@@ -713,7 +753,9 @@ fn build(
         field: "stack",
         message: e.to_string(),
     })?;
-    let raw = marching::iso_surface_padded(&values, &g, 0.0, [0.5, 0.0, 0.5])?;
+    let raw = params
+        .extractor
+        .iso_surface_padded(&values, &g, 0.0, [0.5, 0.0, 0.5])?;
     let y_in = origin[1];
     let y_out = g
         .index_to_world(nalgebra::Vector3::new(0.0, (i_out - i_in) as f64, 0.0))

@@ -1,7 +1,8 @@
 //! Kernels of the `surface` stage on the average of the 27 NasalSeg cases
 //! (the stack `target/bench-average/stacks/average.nrrd` written by
 //! `analyses/bench/average_hyperfine.sh`, or `$RHINOMORPH_BENCH_AVERAGE`):
-//! the iso-surface (marching tetrahedra) of the signed-distance field alone,
+//! the iso-surface (marching cubes, and marching tetrahedra) of the
+//! signed-distance field alone,
 //! and the whole `surface_from_stack` (field, iso-surface, components, Taubin
 //! smoothing with the self-intersection repair, checks). When the average is
 //! absent the stack of the real case P001 is used instead (said on stderr);
@@ -15,7 +16,9 @@ use rhinomorph::io::{self, ReadLimits};
 use rhinomorph::pipeline::prepare::read_stack_scaled;
 use rhinomorph::prep::mask::{self, MaskParams};
 use rhinomorph::slice::{self, SliceParams, SliceStack};
-use rhinomorph::surface::{SurfaceParams, cut_slices, field, marching, surface_from_stack};
+use rhinomorph::surface::{
+    SurfaceParams, cubes, cut_slices, field, marching, surface_from_stack,
+};
 use rhinomorph::volume::Geometry;
 use std::hint::black_box;
 use std::path::PathBuf;
@@ -67,7 +70,7 @@ fn benches(c: &mut Criterion) {
         stack.origin_mm[2] * k,
     ];
     let g = Geometry::from_spacing([px, stack.spacing_mm * k, px], origin).unwrap();
-    let m = marching::iso_surface_padded(&values, &g, 0.0, [0.5, 0.0, 0.5]).unwrap();
+    let m = cubes::iso_surface_padded(&values, &g, 0.0, [0.5, 0.0, 0.5]).unwrap();
     let (a, b, d) = values.dim();
     eprintln!(
         "surface of {name}: field {a}x{b}x{d}, {} triangles before smoothing",
@@ -75,6 +78,9 @@ fn benches(c: &mut Criterion) {
     );
     let mut gr = c.benchmark_group(format!("surface_{name}"));
     gr.sample_size(10);
+    gr.bench_function("marching_cubes_field", |bch| {
+        bch.iter(|| cubes::iso_surface_padded(black_box(&values), &g, 0.0, [0.5, 0.0, 0.5]))
+    });
     gr.bench_function("marching_tetrahedra_field", |bch| {
         bch.iter(|| marching::iso_surface_padded(black_box(&values), &g, 0.0, [0.5, 0.0, 0.5]))
     });
