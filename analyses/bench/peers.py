@@ -174,7 +174,7 @@ def worker(threads, repeat, binary_opening):
             t, (v, f, _, _) = best(mc)
             row("marching", r["input"], "skimage.measure.marching_cubes", t,
                 "triangles (skimage / rhinomorph)", f"{len(f)} / {r['triangles']}",
-                "rhinomorph: marching tetrahedra (more triangles for the same field)")
+                "rhinomorph: marching cubes, face-consistent table, asymptotic decider")
     # TPS fit + backward warp of one slice
     r = first("tps_warp_step1")
     if r:

@@ -860,4 +860,73 @@ mod tests {
         let ratio = tets.faces().len() as f64 / m.faces().len() as f64;
         assert!((2.5..3.6).contains(&ratio), "{ratio}");
     }
+
+    /// The field of a real airway (NasalSeg P001, as `surface_from_stack`
+    /// builds it): a closed, oriented 2-manifold without self-intersections,
+    /// of the tetrahedra's volume to 0.5 %, with about a third of their
+    /// triangles.
+    #[test]
+    fn a_nasalseg_field_gives_a_closed_two_manifold_without_self_intersections() {
+        use crate::align::{Alignment, landmarks};
+        use crate::io::{self, ReadLimits};
+        use crate::prep::mask::{self, MaskParams};
+        use crate::slice::{self, SliceParams};
+        use crate::surface::{SurfaceParams, check, cut_slices, field, marching};
+        let root = std::env::var_os("RHINOMORPH_SHARED")
+            .map(std::path::PathBuf::from)
+            .unwrap_or_else(|| {
+                std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared")
+            });
+        let path = root.join("data/nasalseg/labels/P001_seg.nrrd");
+        if !path.exists() {
+            assert!(
+                !std::env::var("CI").is_ok_and(|v| v == "true" || v == "1"),
+                "CI=true but {} is missing",
+                path.display()
+            );
+            eprintln!("SKIPPED: {} is absent", path.display());
+            return;
+        }
+        let labels = io::read_volume(&path, &ReadLimits::default())
+            .unwrap()
+            .to_labels()
+            .unwrap();
+        let m = mask::from_labels(&labels, &MaskParams::default()).unwrap();
+        let a = Alignment::from_landmarks(&landmarks::from_label_mask(&m).unwrap(), 60.0).unwrap();
+        let stack = slice::slice(&m, &a, &SliceParams::default()).unwrap();
+        let p = SurfaceParams::default();
+        let k = a.ams_choana_mm / 60.0;
+        let (i_in, i_out) = cut_slices(&stack, &p).unwrap();
+        let values = field::signed_distance(&stack, i_in, i_out, k, p.distance_clamp_mm);
+        let px = stack.pixel_mm * k;
+        let origin = [
+            stack.origin_mm[0] * k,
+            stack.y_mm(i_in) * k,
+            stack.origin_mm[2] * k,
+        ];
+        let g = Geometry::from_spacing([px, stack.spacing_mm * k, px], origin).unwrap();
+        let pad = [0.5, 0.0, 0.5];
+        let cubes = iso_surface_padded(&values, &g, 0.0, pad).unwrap();
+        let tets = marching::iso_surface_padded(&values, &g, 0.0, pad).unwrap();
+        assert_closed_two_manifold(&cubes).unwrap();
+        assert_eq!(cubes.repairs().merged_vertices, 0);
+        assert_eq!(cubes.repairs().dropped_degenerate_faces, 0);
+        let (vc, vt) = (cubes.signed_volume().0, tets.signed_volume().0);
+        assert!(vc > 0.0 && (vc / vt - 1.0).abs() < 0.005, "{vc} vs {vt}");
+        let ratio = tets.faces().len() as f64 / cubes.faces().len() as f64;
+        assert!((2.8..3.4).contains(&ratio), "{ratio}");
+        assert!(cubes.faces().len() > 100_000, "{}", cubes.faces().len());
+        let bad = check::self_intersecting_faces(cubes.vertices(), cubes.faces());
+        assert!(bad.is_empty(), "{} faces intersect", bad.len());
+        // The caps are flat on the first and last slices' planes.
+        let y_out = g
+            .index_to_world(Vector3::new(0.0, (i_out - i_in) as f64, 0.0))
+            .mm
+            .y;
+        let on = |y: f64| {
+            let n = cubes.vertices().iter().filter(|v| (v[1] - y).abs() < 1e-9);
+            n.count()
+        };
+        assert!(on(origin[1]) > 100 && on(y_out) > 100);
+    }
 }

@@ -11,6 +11,11 @@
 //! tetrahedron using that edge. The volume is treated as below the level
 //! outside the array (one layer of padding), so the surface is closed.
 //!
+//! The CFD export uses marching cubes ([`super::cubes`], about a third of
+//! the triangles on the same field) unless
+//! [`super::SurfaceParams::extractor`] asks for these tetrahedra; the lattice
+//! sweep over mixed cubes ([`MixedCubes`]) is shared by both.
+//!
 //! Array contract: `values[[i, j, k]]` on `geometry` (any direction matrix);
 //! "inside" = value > `level`. Output in LPS mm, triangles wound
 //! counter-clockwise seen from outside (normals point from inside to
