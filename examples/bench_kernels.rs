@@ -46,9 +46,7 @@ use rhinomorph::prep::morph::{self, BorderMode};
 use rhinomorph::register::{Deformation, RegisterParams, Tps2, decimate, register};
 use rhinomorph::skeleton::{Method, Side, SkeletonParams, slice_geometry, thin};
 use rhinomorph::slice::SliceStack;
-use rhinomorph::surface::{
-    SurfaceParams, cubes, cut_slices, field, marching, surface_from_stack,
-};
+use rhinomorph::surface::{SurfaceParams, cubes, cut_slices, field, marching, surface_from_stack};
 use rhinomorph::template::{TemplateParams, TemplateSlice, symmetrise};
 use rhinomorph::volume::{Geometry, Volume};
 use serde_json::{Value, json};

@@ -279,6 +279,7 @@ pub const CENTRE: u8 = 12;
 /// in the face, on the neighbour cube's side as well, where the neighbour's
 /// triangles could use or cross it). `None` when every triangulation needs
 /// such a diagonal (some loops of 8, 9 and 12 edges).
+#[allow(clippy::needless_range_loop)] // the DP reads best[i][k] and best[k][j]
 fn triangulate(l: &[u8]) -> Option<Vec<[u8; 3]>> {
     let n = l.len();
     let share = |i: usize, j: usize| {
@@ -456,9 +457,9 @@ impl Visitor<'_> {
     /// Crossing fraction towards a padded lattice point.
     fn pad_s(&self, q: [i64; 3]) -> f64 {
         let mut s = f64::INFINITY;
-        for a in 0..3 {
-            if q[a] < 0 || q[a] >= self.dims[a] {
-                s = s.min(self.pad_fraction[a]);
+        for ((&x, &n), &f) in q.iter().zip(&self.dims).zip(&self.pad_fraction) {
+            if x < 0 || x >= n {
+                s = s.min(f);
             }
         }
         if s.is_finite() { s } else { 0.5 }
@@ -814,7 +815,11 @@ mod tests {
             for trial in 0..6 {
                 let vol = Array3::from_shape_fn((2, 2, 2), |(i, j, k)| {
                     let c = i | (j << 1) | (k << 2);
-                    let m = if trial == 0 { 1.0 } else { r.random_range(0.05..1.0) };
+                    let m = if trial == 0 {
+                        1.0
+                    } else {
+                        r.random_range(0.05..1.0)
+                    };
                     if (code >> c) & 1 == 1 { m } else { -m }
                 });
                 for pad in [[0.5; 3], [0.5, 0.0, 0.5]] {

@@ -16,9 +16,7 @@ use rhinomorph::io::{self, ReadLimits};
 use rhinomorph::pipeline::prepare::read_stack_scaled;
 use rhinomorph::prep::mask::{self, MaskParams};
 use rhinomorph::slice::{self, SliceParams, SliceStack};
-use rhinomorph::surface::{
-    SurfaceParams, cubes, cut_slices, field, marching, surface_from_stack,
-};
+use rhinomorph::surface::{SurfaceParams, cubes, cut_slices, field, marching, surface_from_stack};
 use rhinomorph::volume::Geometry;
 use std::hint::black_box;
 use std::path::PathBuf;
