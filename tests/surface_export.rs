@@ -148,6 +148,39 @@ fn tubes_give_one_closed_outward_genus_0_surface_with_planar_caps() {
 }
 
 #[test]
+fn cubes_and_tetrahedra_give_the_same_closed_surface_with_a_third_of_the_triangles() {
+    use rhinomorph::surface::Extractor;
+    let st = tubes(40, Some(25), Some(8..11));
+    let cubes = surface_from_stack(&st, 48.0, &SurfaceParams::default()).unwrap();
+    let p: SurfaceParams = toml::from_str("extractor = \"tetrahedra\"").unwrap();
+    assert_eq!(p.extractor, Extractor::Tetrahedra);
+    let tets = surface_from_stack(&st, 48.0, &p).unwrap();
+    for s in [&cubes, &tets] {
+        let r = &s.report;
+        assert!(r.defects.is_empty(), "{:?}", r.defects);
+        assert!(r.topology.closed && r.topology.consistently_oriented);
+        assert_eq!(
+            (r.components, r.genus, r.self_intersecting_faces),
+            (1, Some(1), 0)
+        );
+    }
+    let (c, t) = (&cubes.report, &tets.report);
+    let ratio = t.triangles as f64 / c.triangles as f64;
+    assert!((2.7..3.5).contains(&ratio), "{ratio}");
+    assert!(
+        (c.volume_mm3 / t.volume_mm3 - 1.0).abs() < 0.005,
+        "{c:?} vs {t:?}"
+    );
+    for (a, b) in c.caps.iter().zip(&t.caps) {
+        assert_eq!(a.patch, b.patch);
+        assert!(
+            (a.area_mm2 / b.area_mm2 - 1.0).abs() < 0.01,
+            "{a:?} vs {b:?}"
+        );
+    }
+}
+
+#[test]
 fn a_bridge_between_the_tubes_is_one_handle() {
     let st = tubes(40, Some(25), Some(8..11));
     let s = surface_from_stack(&st, 60.0, &SurfaceParams::default()).unwrap();
