@@ -148,6 +148,39 @@ fn tubes_give_one_closed_outward_genus_0_surface_with_planar_caps() {
 }
 
 #[test]
+fn cubes_and_tetrahedra_give_the_same_closed_surface_with_a_third_of_the_triangles() {
+    use rhinomorph::surface::Extractor;
+    let st = tubes(40, Some(25), Some(8..11));
+    let cubes = surface_from_stack(&st, 48.0, &SurfaceParams::default()).unwrap();
+    let p: SurfaceParams = toml::from_str("extractor = \"tetrahedra\"").unwrap();
+    assert_eq!(p.extractor, Extractor::Tetrahedra);
+    let tets = surface_from_stack(&st, 48.0, &p).unwrap();
+    for s in [&cubes, &tets] {
+        let r = &s.report;
+        assert!(r.defects.is_empty(), "{:?}", r.defects);
+        assert!(r.topology.closed && r.topology.consistently_oriented);
+        assert_eq!(
+            (r.components, r.genus, r.self_intersecting_faces),
+            (1, Some(1), 0)
+        );
+    }
+    let (c, t) = (&cubes.report, &tets.report);
+    let ratio = t.triangles as f64 / c.triangles as f64;
+    assert!((2.7..3.5).contains(&ratio), "{ratio}");
+    assert!(
+        (c.volume_mm3 / t.volume_mm3 - 1.0).abs() < 0.005,
+        "{c:?} vs {t:?}"
+    );
+    for (a, b) in c.caps.iter().zip(&t.caps) {
+        assert_eq!(a.patch, b.patch);
+        assert!(
+            (a.area_mm2 / b.area_mm2 - 1.0).abs() < 0.01,
+            "{a:?} vs {b:?}"
+        );
+    }
+}
+
+#[test]
 fn a_bridge_between_the_tubes_is_one_handle() {
     let st = tubes(40, Some(25), Some(8..11));
     let s = surface_from_stack(&st, 60.0, &SurfaceParams::default()).unwrap();
@@ -627,7 +660,9 @@ fn decimation_reaches_the_target_closed_with_planar_shared_caps_volume_and_shape
     let st = tubes(40, Some(25), None);
     let full = surface_from_stack(&st, 48.0, &SurfaceParams::default()).unwrap();
     let n = full.report.triangles;
-    let target = 4000;
+    // ~21 000 triangles from marching cubes (the tetrahedra made ~3× more,
+    // with a target of 4000): decimated more than 8-fold either way.
+    let target = 2500;
     let t = std::time::Instant::now();
     let s = surface_from_stack(
         &st,
@@ -767,7 +802,8 @@ fn export_cli_decimates_and_removes_handles_with_the_numbers_in_json_and_gltf_ex
     let n = r["triangles"].as_u64().unwrap();
     assert!((2900..=3000).contains(&n), "{n}");
     assert_eq!(r["decimation"]["triangles_after"], n);
-    assert!(r["decimation"]["triangles_before"].as_u64().unwrap() > 30_000);
+    // Marching cubes: ~21 000 (the tetrahedra made > 30 000).
+    assert!(r["decimation"]["triangles_before"].as_u64().unwrap() > 18_000);
     assert_eq!(r["handles"]["genus_before"], 1);
     assert_eq!(r["handles"]["genus_after"], 0);
     assert_eq!(r["genus"], 0);
