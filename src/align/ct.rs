@@ -23,6 +23,16 @@ use crate::prep::{AirwayClass, AirwayMask};
 use crate::volume::Volume;
 use nalgebra::Vector3;
 
+/// `ams = "floor"`: the head-frame AMS ([`ams::floor_end_head_frame`]) of
+/// the tracked cavities is taken only when it lies within this distance
+/// (mm) of the scanner-frame one ([`ams::floor_end`]); farther, the
+/// iteration has run away (air outside the vestibule tilts the choana → AMS
+/// axis, the tilted axis makes that air the "flat floor": NasalSeg P074,
+/// 17 mm from the scanner-frame point and 12 mm from the label AMS, against
+/// 1–3 mm between the two frames on the other 8 CT cases) and the
+/// scanner-frame point is kept (5.8 mm from the label AMS on P074).
+pub const HEAD_FRAME_MAX_MOVE_MM: f64 = 5.0;
+
 /// Bone threshold (HU) for the spine.
 pub const BONE_HU: f64 = 250.0;
 
@@ -198,8 +208,12 @@ pub fn from_ct_with(
                 geometry: mask.classes.geometry,
             },
         };
-        anchors.push(ams::floor_end(&cavities, &axes));
-        head_frame = ams::floor_end_head_frame(&cavities, &axes, &ch);
+        let scanner = ams::floor_end(&cavities, &axes);
+        anchors.push(scanner);
+        head_frame = match (ams::floor_end_head_frame(&cavities, &axes, &ch), scanner) {
+            (Some(h), Some(s)) if (h - s).norm() > HEAD_FRAME_MAX_MOVE_MM => Some(s),
+            (h, _) => h,
+        };
     }
     anchors.push(ams::floor_end(&sided, &axes));
     let anchors: Vec<Vector3<f64>> = anchors.into_iter().flatten().collect();

@@ -41,6 +41,9 @@ use ndarray::{Array2, Array3, Axis};
 /// Planes a side may vanish for (after the erosion) before the tracking fails.
 const GAP_PLANES: usize = 5;
 
+/// In-plane reach (mm) of the search for a side lost in the anterior march.
+const REACQUIRE_MM: f64 = 5.0;
+
 /// Height above the sides' floor within which the choanae must join them (mm).
 const JOIN_BAND_MM: f64 = 12.0;
 
@@ -159,6 +162,41 @@ fn overlapping(lab: &Array2<u32>, n: usize, prev: &Array2<bool>) -> Vec<bool> {
     hit
 }
 
+/// The components of `lab` with a pixel in the bounding box of `prev`
+/// (true pixels) grown by `reach_mm` (pixel sizes `px_mm` along the two
+/// array axes), and for each component id whether it has one.
+fn near_box(
+    lab: &Array2<u32>,
+    n: usize,
+    prev: &Array2<bool>,
+    px_mm: [f64; 2],
+    reach_mm: f64,
+) -> Vec<bool> {
+    let mut hit = vec![false; n + 1];
+    let (mut lo, mut hi) = ([usize::MAX; 2], [0usize; 2]);
+    for ((i, j), &v) in prev.indexed_iter() {
+        if v {
+            lo = [lo[0].min(i), lo[1].min(j)];
+            hi = [hi[0].max(i), hi[1].max(j)];
+        }
+    }
+    if lo[0] == usize::MAX {
+        return hit;
+    }
+    let grow = [0, 1].map(|k| (reach_mm / px_mm[k]).ceil() as usize);
+    for ((i, j), &l) in lab.indexed_iter() {
+        if l != 0
+            && i + grow[0] >= lo[0]
+            && i <= hi[0] + grow[0]
+            && j + grow[1] >= lo[1]
+            && j <= hi[1] + grow[1]
+        {
+            hit[l as usize] = true;
+        }
+    }
+    hit
+}
+
 fn select(lab: &Array2<u32>, ids: &[bool]) -> Array2<bool> {
     lab.mapv(|l| l != 0 && ids[l as usize])
 }
@@ -246,25 +284,35 @@ pub fn track(mask: &AirwayMask, axes: &PlaneAxes) -> Result<Tracked, AlignError>
     };
     put(order[r0], &r_seed, AirwayClass::Right, &mut classes);
     put(order[r0], &l_seed, AirwayClass::Left, &mut classes);
-    // 2. Anteriorly: each side on its own; a component touching both (a
-    // septal perforation, the nostrils joined by air left outside) is split
-    // by the mid-sagittal plane; a side may vanish for `GAP_PLANES`.
+    // 2. Anteriorly: each side on its own half of the mid-sagittal plane.
+    // The septum divides the airway up to the nostrils, so air across the
+    // plane (a septal perforation, the two nostrils joined by air left in
+    // front of the face) is split by it and one side cannot take the other's
+    // vestibule. A side may vanish for `GAP_PLANES`; a side lost for longer
+    // (a nasal valve closed at the threshold) is looked for again near its
+    // last pixels: the air on its half within `REACQUIRE_MM` (in-plane
+    // bounding box) of them.
+    let (si, sj) = (g2[in_plane[0]].0, g2[in_plane[1]].0);
     let (mut rp, mut lp) = (r_seed.clone(), l_seed.clone());
     let (mut r_gap, mut l_gap) = (0usize, 0usize);
     for r in (0..r0).rev() {
         let p = order[r];
         let (lab, sizes) = components(&air_of(p));
-        let hr = overlapping(&lab, sizes.len(), &rp);
-        let hl = overlapping(&lab, sizes.len(), &lp);
-        let both: Vec<bool> = hr.iter().zip(&hl).map(|(a, b)| *a && *b).collect();
-        let (mut rn, mut ln) = (select(&lab, &hr), select(&lab, &hl));
-        for ((i, j), &l) in lab.indexed_iter() {
-            if l != 0 && both[l as usize] {
-                let right = axes.normal.dot(&(world(ax, p, i, j) - axes.point)) < 0.0;
-                rn[[i, j]] = right;
-                ln[[i, j]] = !right;
-            }
-        }
+        let right_half = Array2::from_shape_fn(lab.dim(), |(i, j)| {
+            axes.normal.dot(&(world(ax, p, i, j) - axes.point)) < 0.0
+        });
+        let side_new = |prev: &Array2<bool>, gap: usize, right: bool| {
+            let ids = if gap > GAP_PLANES {
+                near_box(&lab, sizes.len(), prev, [si, sj], REACQUIRE_MM)
+            } else {
+                overlapping(&lab, sizes.len(), prev)
+            };
+            let mut m = select(&lab, &ids);
+            m.zip_mut_with(&right_half, |v, &h| *v &= h == right);
+            m
+        };
+        let rn = side_new(&rp, r_gap, true);
+        let ln = side_new(&lp, l_gap, false);
         for (new, prev, gap) in [(rn, &mut rp, &mut r_gap), (ln, &mut lp, &mut l_gap)] {
             if new.iter().any(|v| *v) {
                 *prev = new;
@@ -275,12 +323,6 @@ pub fn track(mask: &AirwayMask, axes: &PlaneAxes) -> Result<Tracked, AlignError>
         }
         if r_gap > GAP_PLANES && l_gap > GAP_PLANES {
             break;
-        }
-        if r_gap > GAP_PLANES {
-            rp.fill(false);
-        }
-        if l_gap > GAP_PLANES {
-            lp.fill(false);
         }
         if r_gap == 0 {
             put(p, &rp, AirwayClass::Right, &mut classes);
