@@ -13,7 +13,8 @@
 //! average-vs-average Dice (`tests/run_ct.rs`).
 //!
 //! Environment: `HU` (threshold, default −400), `DROP=0` (keep the
-//! sinuses), `AMS=bone`.
+//! sinuses), `AMS=bone`, `TRACKED=1` (only the air the landmark tracking
+//! holds), `RESTORE_MM`, `GROWTH_MM` (the outside-air removal's).
 use rhinomorph::align::{Alignment, air, ct, landmarks, transform::NORMALISED_AMS_CHOANA_MM};
 use rhinomorph::io::{self, ReadLimits};
 use rhinomorph::prep::mask::{self, MaskParams};
@@ -48,6 +49,12 @@ fn main() -> anyhow::Result<()> {
     let mut p = MaskParams::default();
     if let Some(h) = env_f("HU") {
         p.hu_threshold = h;
+    }
+    if let Some(v) = env_f("RESTORE_MM") {
+        p.restore_mm = v;
+    }
+    if let Some(v) = env_f("GROWTH_MM") {
+        p.growth_mm = v;
     }
     let drop = std::env::var("DROP").map_or(true, |v| v != "0");
     let ams_from = match std::env::var("AMS").as_deref() {

@@ -33,6 +33,69 @@ use nalgebra::Vector3;
 /// scanner-frame point is kept (5.8 mm from the label AMS on P074).
 pub const HEAD_FRAME_MAX_MOVE_MM: f64 = 5.0;
 
+/// `ams = "floor"`: a straight line of air at or below this HU ahead of a
+/// voxel (towards the face) is the air in front of the face
+/// ([`without_front_sight`]).
+pub const OUTSIDE_AIR_HU: f32 = -800.0;
+
+/// `ams = "floor"`: voxels at or above this HU (soft tissue, bone) block
+/// the line of sight of [`without_front_sight`].
+pub const SIGHT_BLOCK_HU: f32 = -400.0;
+
+/// The tracked `cavities` without the voxels that see the air in front of
+/// the face straight ahead: marching along the scan's anterior–posterior
+/// axis from its anterior face, a voxel of `mask` is dropped while the run
+/// of air in front of it (mask voxels, and voxels off the mask below
+/// [`OUTSIDE_AIR_HU`]: the removed outside air) reaches the face of the
+/// volume or outside air, unbroken by tissue (≥ [`SIGHT_BLOCK_HU`]). The
+/// vestibule lies behind the tip of the nose and keeps its floor; the air
+/// left under the nostrils in front of the upper lip, which the opening's
+/// ball does not reach (NasalSeg P044: 25 mm below the label floor, the
+/// floor end — and AMS — dropped to it), does not. Measured on the 9
+/// NasalSeg CT cases (`examples/ct_vs_labels.rs`): the `ams = "floor"` AMS
+/// lies 0.5–6.2 mm from the label AMS (was 0.6–24.8 mm); the rule drops
+/// 210–1380 label 3+4 voxels (the nostrils' front rims) and 320–4680 others.
+pub fn without_front_sight(
+    ct: &Volume<f32>,
+    mask: &AirwayMask,
+    cavities: &AirwayMask,
+) -> AirwayMask {
+    let g = mask.classes.geometry;
+    let (ax, sign) = super::track::ap_axis(&g);
+    let mut out = cavities.classes.data.clone();
+    let dims = out.dim();
+    let n = [dims.0, dims.1, dims.2];
+    let others: Vec<usize> = (0..3).filter(|k| *k != ax).collect();
+    for a in 0..n[others[0]] {
+        for b in 0..n[others[1]] {
+            let mut sees = true; // the face of the volume counts as outside
+            for step in 0..n[ax] {
+                let t = if sign > 0.0 { step } else { n[ax] - 1 - step };
+                let mut idx = [0usize; 3];
+                idx[ax] = t;
+                idx[others[0]] = a;
+                idx[others[1]] = b;
+                let hu = ct.data[idx];
+                if mask.classes.data[idx] != 0 {
+                    if sees {
+                        out[idx] = 0;
+                    }
+                } else if hu <= OUTSIDE_AIR_HU {
+                    sees = true;
+                } else if hu >= SIGHT_BLOCK_HU {
+                    sees = false;
+                }
+            }
+        }
+    }
+    AirwayMask {
+        classes: Volume {
+            data: out,
+            geometry: g,
+        },
+    }
+}
+
 /// Bone threshold (HU) for the spine.
 pub const BONE_HU: f64 = 250.0;
 
@@ -152,7 +215,8 @@ pub enum CtAms {
     /// The label path's surrogate ([`ams::floor_end_head_frame`]) on the tracked cavities:
     /// the anterior end of the flat air floor, 8–17 mm in front of the bone
     /// AMS on the NasalSeg CT cases. For comparing a CT study with a label
-    /// study of the same cases in the same frame.
+    /// study of the same cases in the same frame. The head-frame iteration is
+    /// kept only within [`HEAD_FRAME_MAX_MOVE_MM`] of the scanner-frame point.
     Floor,
 }
 
@@ -208,12 +272,15 @@ pub fn from_ct_with(
                 geometry: mask.classes.geometry,
             },
         };
-        let scanner = ams::floor_end(&cavities, &axes);
-        anchors.push(scanner);
-        head_frame = match (ams::floor_end_head_frame(&cavities, &axes, &ch), scanner) {
-            (Some(h), Some(s)) if (h - s).norm() > HEAD_FRAME_MAX_MOVE_MM => Some(s),
-            (h, _) => h,
-        };
+        anchors.push(ams::floor_end(&cavities, &axes));
+        if ams_from == CtAms::Floor {
+            let inside = without_front_sight(ct, mask, &cavities);
+            let scanner = ams::floor_end(&inside, &axes);
+            head_frame = match (ams::floor_end_head_frame(&inside, &axes, &ch), scanner) {
+                (Some(h), Some(s)) if (h - s).norm() > HEAD_FRAME_MAX_MOVE_MM => Some(s),
+                (h, _) => h,
+            };
+        }
     }
     anchors.push(ams::floor_end(&sided, &axes));
     let anchors: Vec<Vector3<f64>> = anchors.into_iter().flatten().collect();
@@ -239,4 +306,54 @@ pub fn from_ct_with(
     };
     lm_check(&lm)?;
     Ok(lm)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::volume::Geometry;
+    use ndarray::{Array3, s};
+
+    /// In front of the face (y < 5) air at −1000 HU, tissue behind it; a
+    /// vestibule (air at −900 HU, y 10–19) behind 5 mm of tissue (the tip of
+    /// the nose), and below it a channel of air reaching the outside air
+    /// straight ahead (y 5–19, z 0–3: under the nostril, before the lip).
+    #[test]
+    fn air_that_sees_the_outside_straight_ahead_is_dropped() {
+        let mut hu = Array3::from_elem((10, 30, 20), 40.0f32);
+        hu.slice_mut(s![.., 0..5, ..]).fill(-1000.0);
+        let mut air = Array3::from_elem((10, 30, 20), false);
+        air.slice_mut(s![2..8, 10..20, 5..15]).fill(true);
+        air.slice_mut(s![2..8, 5..20, 0..4]).fill(true);
+        hu.zip_mut_with(&air, |h, &a| {
+            if a {
+                *h = -900.0;
+            }
+        });
+        let g = Geometry::from_spacing([1.0; 3], [0.0; 3]).unwrap();
+        let mask = AirwayMask {
+            classes: Volume {
+                data: air.mapv(|a| if a { AirwayClass::Air as u8 } else { 0 }),
+                geometry: g,
+            },
+        };
+        let cavities = AirwayMask {
+            classes: Volume {
+                data: air.mapv(|a| if a { AirwayClass::Right as u8 } else { 0 }),
+                geometry: g,
+            },
+        };
+        let ct = Volume {
+            data: hu,
+            geometry: g,
+        };
+        let kept = without_front_sight(&ct, &mask, &cavities).classes.data;
+        let n = |r: ndarray::ArrayView3<u8>| r.iter().filter(|v| **v != 0).count();
+        assert_eq!(
+            n(kept.slice(s![.., .., 5..15])),
+            6 * 10 * 10,
+            "vestibule kept"
+        );
+        assert_eq!(n(kept.slice(s![.., .., 0..4])), 0, "channel dropped");
+    }
 }

@@ -16,7 +16,14 @@
 //!    pixel) what it held in the previous one. Air that never overlaps — the
 //!    oral cavity under the palate, residue of the air in front of the lip,
 //!    sinus chambers that join the cavity only through their ostium in a
-//!    plane not yet reached — is not tracked.
+//!    plane not yet reached — is not tracked. Anteriorly (where the septum
+//!    divides the airway up to the nostrils) each side keeps only the pixels
+//!    on its half of the mid-sagittal plane, and a side that vanishes for
+//!    more than 5 planes (a nasal valve closed at the threshold) is looked
+//!    for again in the air on its half within 5 mm of its last pixels. On
+//!    NasalSeg P044 the left side was lost at the valve and the right one
+//!    took both vestibules through air under the nostrils (AMS–choana 45 mm
+//!    against 66 mm from the labels; 68 mm with the rule).
 //! 3. **Choana**: going posteriorly, the first plane where one component
 //!    overlaps both sides. The choana is the centroid of the interface between
 //!    the two sides' pixels in the plane before it and the merged component,
@@ -61,7 +68,7 @@ pub struct Tracked {
 
 /// The array axis whose step is most nearly along LPS y, and the sign of
 /// that step's y (+1: the index grows posteriorly).
-fn ap_axis(g: &Geometry) -> (usize, f64) {
+pub(crate) fn ap_axis(g: &Geometry) -> (usize, f64) {
     let mut best = (0, 0.0, 1.0);
     for k in 0..3 {
         let c = g.directions.column(k);
@@ -437,4 +444,50 @@ pub fn track(mask: &AirwayMask, axes: &PlaneAxes) -> Result<Tracked, AlignError>
         put(p, &npp, AirwayClass::Nasopharynx, &mut classes);
     }
     Ok(Tracked { classes, choana })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::volume::{Geometry, Volume};
+    use ndarray::s;
+
+    /// Two cavities (x 10–14 right, 18–22 left; 1 mm voxels, y posterior)
+    /// from y = 5 to the nasopharynx at y = 60–80. The left one is closed
+    /// at y = 20–27 (8 planes, more than `GAP_PLANES`: a nasal valve shut
+    /// at the threshold), and at y = 5–9 a band of air under both nostrils
+    /// (air left in front of the face) joins the two vestibules.
+    #[test]
+    fn a_side_lost_at_the_valve_is_found_again_and_keeps_its_half() {
+        let mut air = Array3::from_elem((32, 90, 40), false);
+        air.slice_mut(s![10..15, 5..61, 10..31]).fill(true);
+        air.slice_mut(s![18..23, 5..61, 10..31]).fill(true);
+        air.slice_mut(s![18..23, 20..28, 10..31]).fill(false);
+        air.slice_mut(s![10..23, 5..10, 6..10]).fill(true);
+        air.slice_mut(s![10..23, 60..81, 10..31]).fill(true);
+        let g = Geometry::from_spacing([1.0; 3], [0.0; 3]).unwrap();
+        let mask = AirwayMask {
+            classes: Volume {
+                data: air.mapv(|a| if a { AirwayClass::Air as u8 } else { 0 }),
+                geometry: g,
+            },
+        };
+        let axes = PlaneAxes::new(Vector3::new(16.0, 40.0, 20.0), Vector3::x());
+        let t = track(&mask, &axes).unwrap();
+        let c = |i, j, k| t.classes[[i, j, k]];
+        let (r, l) = (AirwayClass::Right as u8, AirwayClass::Left as u8);
+        // Behind the valve, in front of it, and in the joining band.
+        assert_eq!((c(12, 40, 20), c(20, 40, 20)), (r, l));
+        assert_eq!(
+            (c(12, 12, 20), c(20, 12, 20)),
+            (r, l),
+            "left vestibule found again"
+        );
+        assert_eq!(
+            (c(12, 7, 8), c(20, 7, 8)),
+            (r, l),
+            "band split by the plane"
+        );
+        assert!((t.choana.y - 60.0).abs() < 1.0, "{:?}", t.choana);
+    }
 }
