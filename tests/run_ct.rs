@@ -5,12 +5,21 @@
 //! `ams = "floor"`): Dice 0.486 (was 0.299); the CT average held 941 k
 //! airway pixels against 442 k (sinuses and the oral cavity in the CT
 //! mask). Session 7, with `drop_sinuses = true`: Dice 0.645, 601 k pixels
-//! against 442 k; the 0.85 is still not met and this test fails.
-//! What is left: CT AMS (floor surrogate on the tracked cavities) 18 mm
-//! posterior and 16 mm low on P044, 11 mm and 5 mm on P074 (AMS–choana 45
-//! and 57 mm against 66 and 65 from the labels: air below the palate in the
-//! tracked sides), ethmoid cells and small sphenoid sinuses, air beside
-//! the nasopharynx (P074). Two full runs (~5–7 min on 2 cores), so ignored by default:
+//! against 442 k. Session 8 (CT landmarks: anterior tracking split by the
+//! mid-sagittal plane and a lost side found again, the head-frame AMS kept
+//! within 5 mm of the scanner-frame one, the floor rule blind to air that
+//! sees the outside straight ahead; CT AMS 0.5–6.2 mm from the label AMS on
+//! all 9 cases, was 0.6–24.8): Dice 0.705, 566 k pixels against 442 k; the
+//! issue's 0.85 is still not met and this test fails. What is left
+//! (`examples/ct_vs_labels.rs`): with the *label* landmarks the CT masks'
+//! aligned median agrees with the labels' at Dice 0.84 only, so the masks
+//! differ as much as the landmarks did — 5–27 % of the label 3–5 voxels
+//! are not in the CT mask, nearly all above −400 HU (no one threshold
+//! fits all cases: `examples/ct_threshold_dice.rs`), the CT mask holds
+//! ethmoid cells, small sphenoid sinuses and (P074) the oral cavity joined
+//! behind the soft palate; the CT choana lies 1.2–4.7 mm anterior of the
+//! label choana, so the CT AMS–choana is 1–4 mm short on 8 of 9 cases.
+//! Two full runs (~4 min on 2 cores: CT study 2 min, label study 1.5 min), so ignored by default:
 //! `cargo test --release --test run_ct -- --ignored --nocapture`.
 
 mod common;
