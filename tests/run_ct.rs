@@ -19,7 +19,7 @@
 //! ethmoid cells, small sphenoid sinuses and (P074) the oral cavity joined
 //! behind the soft palate; the CT choana lies 1.2–4.7 mm anterior of the
 //! label choana, so the CT AMS–choana is 1–4 mm short on 8 of 9 cases.
-//! Two full runs (~4 min on 2 cores: CT study 2 min, label study 1.5 min), so ignored by default:
+//! Two full runs (164 s in release on this machine, session 8), so ignored by default:
 //! `cargo test --release --test run_ct -- --ignored --nocapture`.
 
 mod common;
@@ -28,7 +28,7 @@ use rhinomorph::pipeline::prepare::read_stack;
 use std::path::Path;
 
 #[test]
-#[ignore = "two full studies (~3–4 min); run with --ignored"]
+#[ignore = "two full studies (~3 min); run with --ignored"]
 fn ct_average_agrees_with_the_label_average_of_the_same_cases() {
     if common::shared("data/nasalseg/ct/P001_img.nrrd").is_none() {
         return;
