@@ -872,44 +872,11 @@ mod tests {
     /// triangles.
     #[test]
     fn a_nasalseg_field_gives_a_closed_two_manifold_without_self_intersections() {
-        use crate::align::{Alignment, landmarks};
-        use crate::io::{self, ReadLimits};
-        use crate::prep::mask::{self, MaskParams};
-        use crate::slice::{self, SliceParams};
-        use crate::surface::{SurfaceParams, check, cut_slices, field, marching};
-        let root = std::env::var_os("RHINOMORPH_SHARED")
-            .map(std::path::PathBuf::from)
-            .unwrap_or_else(|| {
-                std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared")
-            });
-        let path = root.join("data/nasalseg/labels/P001_seg.nrrd");
-        if !path.exists() {
-            assert!(
-                !std::env::var("CI").is_ok_and(|v| v == "true" || v == "1"),
-                "CI=true but {} is missing",
-                path.display()
-            );
-            eprintln!("SKIPPED: {} is absent", path.display());
-            return;
-        }
-        let labels = io::read_volume(&path, &ReadLimits::default())
-            .unwrap()
-            .to_labels()
-            .unwrap();
-        let m = mask::from_labels(&labels, &MaskParams::default()).unwrap();
-        let a = Alignment::from_landmarks(&landmarks::from_label_mask(&m).unwrap(), 60.0).unwrap();
-        let stack = slice::slice(&m, &a, &SliceParams::default()).unwrap();
-        let p = SurfaceParams::default();
-        let k = a.ams_choana_mm / 60.0;
-        let (i_in, i_out) = cut_slices(&stack, &p).unwrap();
-        let values = field::signed_distance(&stack, i_in, i_out, k, p.distance_clamp_mm);
-        let px = stack.pixel_mm * k;
-        let origin = [
-            stack.origin_mm[0] * k,
-            stack.y_mm(i_in) * k,
-            stack.origin_mm[2] * k,
-        ];
-        let g = Geometry::from_spacing([px, stack.spacing_mm * k, px], origin).unwrap();
+        use crate::surface::{check, marching, test_field};
+        let Some(f) = test_field::p001() else { return };
+        let (values, g) = f.sampled(1);
+        let (i_in, i_out) = (f.i_in, f.i_out);
+        let y_in = f.stack.y_mm(i_in) * f.k;
         let pad = [0.5, 0.0, 0.5];
         let cubes = iso_surface_padded(&values, &g, 0.0, pad).unwrap();
         let tets = marching::iso_surface_padded(&values, &g, 0.0, pad).unwrap();
@@ -932,6 +899,6 @@ mod tests {
             let n = cubes.vertices().iter().filter(|v| (v[1] - y).abs() < 1e-9);
             n.count()
         };
-        assert!(on(origin[1]) > 100 && on(y_out) > 100);
+        assert!(on(y_in) > 100 && on(y_out) > 100);
     }
 }

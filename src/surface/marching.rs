@@ -695,47 +695,11 @@ mod tests {
 
     #[test]
     fn slab_extraction_equals_the_hashmap_reference_on_a_nasalseg_field() {
-        use crate::align::{Alignment, landmarks};
-        use crate::io::{self, ReadLimits};
-        use crate::prep::mask::{self, MaskParams};
-        use crate::slice::{self, SliceParams};
-        use crate::surface::{SurfaceParams, cut_slices, field};
-        let root = std::env::var_os("RHINOMORPH_SHARED")
-            .map(std::path::PathBuf::from)
-            .unwrap_or_else(|| {
-                std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared")
-            });
-        let path = root.join("data/nasalseg/labels/P001_seg.nrrd");
-        if !path.exists() {
-            assert!(
-                !std::env::var("CI").is_ok_and(|v| v == "true" || v == "1"),
-                "CI=true but {} is missing",
-                path.display()
-            );
-            eprintln!("SKIPPED: {} is absent", path.display());
-            return;
-        }
-        let labels = io::read_volume(&path, &ReadLimits::default())
-            .unwrap()
-            .to_labels()
-            .unwrap();
-        let m = mask::from_labels(&labels, &MaskParams::default()).unwrap();
-        let a = Alignment::from_landmarks(&landmarks::from_label_mask(&m).unwrap(), 60.0).unwrap();
-        let stack = slice::slice(&m, &a, &SliceParams::default()).unwrap();
+        use crate::surface::test_field;
+        let Some(f) = test_field::p001() else { return };
         // The field as surface_from_stack builds it (field_step 1 and 2).
-        let p = SurfaceParams::default();
-        let k = a.ams_choana_mm / 60.0;
-        let (i_in, i_out) = cut_slices(&stack, &p).unwrap();
-        let full = field::signed_distance(&stack, i_in, i_out, k, p.distance_clamp_mm);
         for step in [1, 2] {
-            let values = full.slice(ndarray::s![..;step, .., ..;step]).to_owned();
-            let px = stack.pixel_mm * k * step as f64;
-            let origin = [
-                stack.origin_mm[0] * k,
-                stack.y_mm(i_in) * k,
-                stack.origin_mm[2] * k,
-            ];
-            let g = Geometry::from_spacing([px, stack.spacing_mm * k, px], origin).unwrap();
+            let (values, g) = f.sampled(step);
             let n = assert_same(&values, &g, 0.0, [0.5, 0.0, 0.5]);
             assert!(n > 20_000 * (3 - step), "step {step}: {n} triangles");
             // And the finished mesh.

@@ -52,6 +52,88 @@ pub mod handles;
 pub mod marching;
 pub mod smooth;
 
+/// Test input shared by the extractors' tests: the signed-distance field of
+/// NasalSeg P001 as [`surface_from_stack`] builds it.
+#[cfg(test)]
+pub(crate) mod test_field {
+    use crate::slice::SliceStack;
+    use crate::volume::Geometry;
+    use ndarray::Array3;
+
+    /// P001's aligned stack, its cut slices and its full field.
+    pub struct P001Field {
+        pub stack: SliceStack,
+        /// Normalised-frame mm → true mm.
+        pub k: f64,
+        pub i_in: usize,
+        pub i_out: usize,
+        /// The field at `field_step` 1.
+        pub full: Array3<f64>,
+    }
+
+    impl P001Field {
+        /// The field sampled every `step` pixels, with its geometry.
+        pub fn sampled(&self, step: usize) -> (Array3<f64>, Geometry) {
+            let values = self
+                .full
+                .slice(ndarray::s![..;step, .., ..;step])
+                .to_owned();
+            let px = self.stack.pixel_mm * self.k * step as f64;
+            let origin = [
+                self.stack.origin_mm[0] * self.k,
+                self.stack.y_mm(self.i_in) * self.k,
+                self.stack.origin_mm[2] * self.k,
+            ];
+            let g =
+                Geometry::from_spacing([px, self.stack.spacing_mm * self.k, px], origin).unwrap();
+            (values, g)
+        }
+    }
+
+    /// `None` (with a SKIPPED line) when `../shared` is absent; under
+    /// `CI=true` its absence fails.
+    pub fn p001() -> Option<P001Field> {
+        use crate::align::{Alignment, landmarks};
+        use crate::io::{self, ReadLimits};
+        use crate::prep::mask::{self, MaskParams};
+        use crate::slice::{self, SliceParams};
+        use crate::surface::{SurfaceParams, cut_slices, field};
+        let root = std::env::var_os("RHINOMORPH_SHARED")
+            .map(std::path::PathBuf::from)
+            .unwrap_or_else(|| {
+                std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared")
+            });
+        let path = root.join("data/nasalseg/labels/P001_seg.nrrd");
+        if !path.exists() {
+            assert!(
+                !std::env::var("CI").is_ok_and(|v| v == "true" || v == "1"),
+                "CI=true but {} is missing",
+                path.display()
+            );
+            eprintln!("SKIPPED: {} is absent", path.display());
+            return None;
+        }
+        let labels = io::read_volume(&path, &ReadLimits::default())
+            .unwrap()
+            .to_labels()
+            .unwrap();
+        let m = mask::from_labels(&labels, &MaskParams::default()).unwrap();
+        let a = Alignment::from_landmarks(&landmarks::from_label_mask(&m).unwrap(), 60.0).unwrap();
+        let stack = slice::slice(&m, &a, &SliceParams::default()).unwrap();
+        let p = SurfaceParams::default();
+        let k = a.ams_choana_mm / 60.0;
+        let (i_in, i_out) = cut_slices(&stack, &p).unwrap();
+        let full = field::signed_distance(&stack, i_in, i_out, k, p.distance_clamp_mm);
+        Some(P001Field {
+            stack,
+            k,
+            i_in,
+            i_out,
+            full,
+        })
+    }
+}
+
 use crate::mesh::{MeshError, TriMesh};
 use crate::slice::SliceStack;
 use crate::volume::Geometry;
