@@ -337,7 +337,15 @@ fn run(a: &Args) -> Result<Vec<Value>> {
         };
         let d = Deformation::Tps { lambda: rp.lambda };
         let _ = pa;
-        if has("tps_rpm") {
+        // The study's λ (labels without a suffix), and two of the overlap
+        // study's smaller λ: a softer spline fits closer (error vs pycpd).
+        for lambda in [rp.lambda, 1.0, 0.1].into_iter().filter(|_| has("tps_rpm")) {
+            let d = Deformation::Tps { lambda };
+            let suffix = if lambda == rp.lambda {
+                String::new()
+            } else {
+                format!(", lambda {lambda}")
+            };
             let ys: Vec<f64> = (1..=11).map(|i| 5.0 * i as f64).collect();
             let pairs: Vec<(f64, TemplateSlice, Vec<[f64; 2]>)> = ys
                 .iter()
@@ -346,9 +354,9 @@ fn run(a: &Args) -> Result<Vec<Value>> {
                 .collect();
             let one: Vec<_> = pairs.iter().filter(|p| p.0 == 30.0).collect();
             for (label, set) in [
-                ("P001 sym -> P044 y=30mm", one),
+                (format!("P001 sym -> P044 y=30mm{suffix}"), one),
                 (
-                    "P001 sym -> P044 y=5..55mm every 5mm",
+                    format!("P001 sym -> P044 y=5..55mm every 5mm{suffix}"),
                     pairs.iter().collect(),
                 ),
             ] {
@@ -370,17 +378,21 @@ fn run(a: &Args) -> Result<Vec<Value>> {
                         "converged": r.converged,
                     }));
                 }
-                let f = if set.len() == 1 {
-                    "rpm_one.json"
-                } else {
-                    "rpm_pairs.json"
-                };
-                std::fs::write(o(f), serde_json::to_string(&out)?)?;
+                let f = format!(
+                    "rpm_{}{}.json",
+                    if set.len() == 1 { "one" } else { "pairs" },
+                    if suffix.is_empty() {
+                        String::new()
+                    } else {
+                        format!("_lambda{lambda}")
+                    }
+                );
+                std::fs::write(o(&f), serde_json::to_string(&out)?)?;
                 res.push(result(
                     "tps_rpm",
-                    label,
+                    &label,
                     (b, runs),
-                    json!({"pairs": set.len(), "output": f,
+                    json!({"pairs": set.len(), "output": f, "lambda": lambda,
                            "mean_dist_mm": regs.iter().map(|r| r.mean_dist_mm).sum::<f64>() / regs.len() as f64}),
                 ));
             }

@@ -231,13 +231,16 @@ def worker(threads, repeat, binary_opening):
             return out
 
         t, tys = best(cpd)
-        err_cpd = np.mean([nearest_mean(ty, p["target"]) for ty, p in zip(tys, pairs)])
-        err_ours = np.mean([nearest_mean(p["warped"], p["target"]) for p in pairs])
+        per_cpd = [nearest_mean(ty, p["target"]) for ty, p in zip(tys, pairs)]
+        per_ours = [nearest_mean(p["warped"], p["target"]) for p in pairs]
+        err_cpd, err_ours = np.mean(per_cpd), np.mean(per_ours)
+        no_worse = sum(o <= c for o, c in zip(per_ours, per_cpd))
         npts = [len(p["template"]) for p in pairs] + [len(p["target"]) for p in pairs]
         row("tps_rpm", r["input"], "pycpd DeformableRegistration (defaults)", t,
             "mean dist warped->target mm (pycpd / rhinomorph)",
             f"{err_cpd:.3f} / {err_ours:.3f}",
-            f"{len(pairs)} pairs, {min(npts)}-{max(npts)} points per set")
+            f"{len(pairs)} pairs, {min(npts)}-{max(npts)} points per set; rhinomorph's error "
+            f"<= pycpd's on {no_worse} of {len(pairs)} pairs")
     print(json.dumps(rows))
 
 

@@ -117,7 +117,8 @@ pub fn floor_end_head_frame(
     axes: &PlaneAxes,
     choana: &Vector3<f64>,
 ) -> Option<Vector3<f64>> {
-    let mut ams = floor_end(mask, axes)?;
+    let sides = SideVoxels::of(mask);
+    let mut ams = sides.floor_end(axes)?;
     for _ in 0..HEAD_FRAME_ITERATIONS {
         let v = ams - choana;
         let ant = (v - axes.normal * axes.normal.dot(&v)).try_normalize(1e-9)?;
@@ -131,7 +132,7 @@ pub fn floor_end_head_frame(
             sup,
             ant,
         };
-        let next = floor_end(mask, &head)?;
+        let next = sides.floor_end(&head)?;
         let moved = (next - ams).norm();
         ams = next;
         if moved < HEAD_FRAME_TOLERANCE_MM {
@@ -143,47 +144,67 @@ pub fn floor_end_head_frame(
 
 /// The AMS surrogate (see the module docs), LPS mm; `None` when a side is empty.
 pub fn floor_end(mask: &AirwayMask, axes: &PlaneAxes) -> Option<Vector3<f64>> {
-    let g = mask.classes.geometry;
-    let d = &mask.classes.data;
-    let (sup, ant) = (axes.sup, axes.ant);
-    let mut fronts = Vec::new();
-    let mut heights = Vec::new();
-    for cls in [AirwayClass::Right, AirwayClass::Left] {
-        let mut hs: Vec<(f64, f64)> = Vec::new(); // (height, anteriority)
-        for (idx, &v) in d.indexed_iter() {
-            if v == cls as u8 {
-                let p = g
-                    .index_to_world(Vector3::new(idx.0 as f64, idx.1 as f64, idx.2 as f64))
-                    .mm;
-                hs.push((sup.dot(&p), ant.dot(&p)));
-            }
+    SideVoxels::of(mask).floor_end(axes)
+}
+
+/// The LPS positions (mm) of the right and left cavity voxels of a mask, in
+/// array order: gathered once for the repeated [`floor_end`] of the head
+/// frame (on a 1-mm normalised stack of 10 M voxels the scan was most of
+/// its cost).
+struct SideVoxels([Vec<Vector3<f64>>; 2]);
+
+impl SideVoxels {
+    fn of(mask: &AirwayMask) -> Self {
+        let g = mask.classes.geometry;
+        let mut sides = [Vec::new(), Vec::new()];
+        for (idx, &v) in mask.classes.data.indexed_iter() {
+            let s = match v {
+                x if x == AirwayClass::Right as u8 => 0,
+                x if x == AirwayClass::Left as u8 => 1,
+                _ => continue,
+            };
+            sides[s].push(
+                g.index_to_world(Vector3::new(idx.0 as f64, idx.1 as f64, idx.2 as f64))
+                    .mm,
+            );
         }
-        if hs.len() < 50 {
-            return None;
-        }
-        let mut a: Vec<f64> = hs.iter().map(|h| h.1).collect();
-        a.sort_by(|x, y| y.total_cmp(x)); // most anterior first
-        let front = a[(a.len() as f64 * 0.02) as usize];
-        let back = a[(a.len() as f64 * 0.98) as usize];
-        let third = front - (front - back) / 3.0;
-        let mut z: Vec<f64> = hs.iter().filter(|h| h.1 >= third).map(|h| h.0).collect();
-        z.sort_by(f64::total_cmp);
-        let floor = z[(z.len() as f64 * 0.05) as usize];
-        // The anterior end of the floor: the most anterior 1 mm bin whose lowest
-        // voxel is within 1.5 mm of the floor height (the vestibule rises in front).
-        let nbins = ((front - back).max(1.0)).ceil() as usize + 1;
-        let mut low = vec![f64::INFINITY; nbins];
-        for h in &hs {
-            if h.1 <= front && h.1 >= back {
-                let b = ((front - h.1).floor() as usize).min(nbins - 1);
-                low[b] = low[b].min(h.0);
-            }
-        }
-        let b = low.iter().position(|&l| l <= floor + 1.5).unwrap_or(0);
-        fronts.push(front - b as f64 - 0.5);
-        heights.push(floor);
+        Self(sides)
     }
-    let front = 0.5 * (fronts[0] + fronts[1]);
-    let height = 0.5 * (heights[0] + heights[1]);
-    Some(axes.at(front, height, 0.0))
+
+    /// [`floor_end`] from the gathered voxels.
+    fn floor_end(&self, axes: &PlaneAxes) -> Option<Vector3<f64>> {
+        let (sup, ant) = (axes.sup, axes.ant);
+        let mut fronts = Vec::new();
+        let mut heights = Vec::new();
+        for side in &self.0 {
+            let hs: Vec<(f64, f64)> = side.iter().map(|p| (sup.dot(p), ant.dot(p))).collect(); // (height, anteriority)
+            if hs.len() < 50 {
+                return None;
+            }
+            let mut a: Vec<f64> = hs.iter().map(|h| h.1).collect();
+            a.sort_unstable_by(|x, y| y.total_cmp(x)); // most anterior first
+            let front = a[(a.len() as f64 * 0.02) as usize];
+            let back = a[(a.len() as f64 * 0.98) as usize];
+            let third = front - (front - back) / 3.0;
+            let mut z: Vec<f64> = hs.iter().filter(|h| h.1 >= third).map(|h| h.0).collect();
+            z.sort_unstable_by(f64::total_cmp);
+            let floor = z[(z.len() as f64 * 0.05) as usize];
+            // The anterior end of the floor: the most anterior 1 mm bin whose lowest
+            // voxel is within 1.5 mm of the floor height (the vestibule rises in front).
+            let nbins = ((front - back).max(1.0)).ceil() as usize + 1;
+            let mut low = vec![f64::INFINITY; nbins];
+            for h in &hs {
+                if h.1 <= front && h.1 >= back {
+                    let b = ((front - h.1).floor() as usize).min(nbins - 1);
+                    low[b] = low[b].min(h.0);
+                }
+            }
+            let b = low.iter().position(|&l| l <= floor + 1.5).unwrap_or(0);
+            fronts.push(front - b as f64 - 0.5);
+            heights.push(floor);
+        }
+        let front = 0.5 * (fronts[0] + fronts[1]);
+        let height = 0.5 * (heights[0] + heights[1]);
+        Some(axes.at(front, height, 0.0))
+    }
 }

@@ -87,6 +87,9 @@ pub fn from_label_mask(mask: &AirwayMask) -> Result<Landmarks, AlignError> {
         for j in 0..n1 {
             for i in 0..n0 {
                 let a = d[[i, j, k]];
+                if a != np && !is_cav(a) {
+                    continue; // neither side of an interface
+                }
                 for (di, dj, dk) in [(1, 0, 0), (0, 1, 0), (0, 0, 1)] {
                     let (ii, jj, kk) = (i + di, j + dj, k + dk);
                     if ii >= n0 || jj >= n1 || kk >= n2 {
@@ -161,21 +164,22 @@ pub fn septum_plane_excluding(
     let dl = edt(left, sp);
     let tol = (sp[0] * sp[0] + sp[1] * sp[1] + sp[2] * sp[2]).sqrt();
     let mut pts = Vec::new();
-    for (((idx, &a), &b), (&r, &l)) in dr
-        .indexed_iter()
-        .zip(dl.iter())
-        .zip(right.iter().zip(left.iter()))
-    {
-        if !r
-            && !l
-            && (a - b).abs() <= tol
-            && a < reach_mm
-            && b < reach_mm
-            && !exclude.is_some_and(|e| e[idx])
-        {
-            pts.push(w(idx.0, idx.1, idx.2));
-        }
-    }
+    // In array order (ndarray's `Zip` walks standard-layout arrays so).
+    ndarray::Zip::indexed(&dr)
+        .and(&dl)
+        .and(right)
+        .and(left)
+        .for_each(|idx, &a, &b, &r, &l| {
+            if !r
+                && !l
+                && (a - b).abs() <= tol
+                && a < reach_mm
+                && b < reach_mm
+                && !exclude.is_some_and(|e| e[idx])
+            {
+                pts.push(w(idx.0, idx.1, idx.2));
+            }
+        });
     if pts.len() < 20 {
         return Err(AlignError::NoSeptum(pts.len()));
     }
@@ -210,12 +214,12 @@ pub fn septum_plane_excluding(
     let centroid = |set: &ndarray::Array3<bool>| {
         let mut s = Vector3::zeros();
         let mut n = 0.0;
-        for (idx, &v) in set.indexed_iter() {
+        ndarray::Zip::indexed(set).for_each(|idx, &v| {
             if v {
                 s += w(idx.0, idx.1, idx.2);
                 n += 1.0;
             }
-        }
+        });
         s / n
     };
     if normal.dot(&(centroid(left) - centroid(right))) < 0.0 {

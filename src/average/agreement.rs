@@ -23,6 +23,7 @@ use crate::skeleton::stack::{SliceSkeleton, label_classes, slice_geometry};
 use crate::slice::SliceStack;
 use crate::template::slice_key;
 use ndarray::Axis;
+use rayon::prelude::*;
 use std::collections::BTreeMap;
 
 /// One row of `landmark_agreement.csv`.
@@ -73,7 +74,13 @@ pub fn agreement(
     let mut rows = Vec::new();
     let mut warnings = Vec::new();
     let found: Vec<AmsChoana> = individual.iter().flatten().copied().collect();
-    match (stack_landmarks(average), found.is_empty()) {
+    // The average's landmarks and its slices' branch points are independent:
+    // computed side by side, each slice on its own (rows in slice order).
+    let (on_average, branch_rows) = rayon::join(
+        || stack_landmarks(average),
+        || branch_rows(average, subjects, skeleton),
+    );
+    match (on_average, found.is_empty()) {
         (Some((ams, choana)), false) => {
             let n = found.len() as f64;
             let mean = |f: fn(&AmsChoana) -> [f64; 3]| {
@@ -97,6 +104,17 @@ pub fn agreement(
         (None, _) => warnings.push("average: no AMS/choana found on the average".into()),
         (_, true) => warnings.push("average: no AMS/choana found on any subject's stack".into()),
     }
+    rows.extend(branch_rows);
+    (rows, warnings)
+}
+
+/// The `branch_right` / `branch_left` rows: per slice of the average (in
+/// order), its main branch points against the individuals' mean there.
+fn branch_rows(
+    average: &SliceStack,
+    subjects: &[&[SliceSkeleton]],
+    skeleton: &SkeletonParams,
+) -> Vec<AgreementRow> {
     let g = slice_geometry(average);
     let spacing = average.spacing_mm;
     // Individuals' branch points by (slice, side).
@@ -110,13 +128,30 @@ pub fn agreement(
             }
         }
     }
-    for j in 0..average.len() {
-        let y = average.y_mm(j);
-        let c = average.classes.index_axis(Axis(1), j);
-        let Ok((sk, _)) = label_classes(c, &g, y, skeleton) else {
-            continue;
-        };
-        for (side, b) in &sk.branch_points {
+    let per_slice: Vec<Vec<AgreementRow>> = (0..average.len())
+        .into_par_iter()
+        .map(|j| {
+            let y = average.y_mm(j);
+            let c = average.classes.index_axis(Axis(1), j);
+            match label_classes(c, &g, y, skeleton) {
+                Ok((sk, _)) => slice_rows(&sk.branch_points, y, spacing, &ind),
+                Err(_) => Vec::new(),
+            }
+        })
+        .collect();
+    per_slice.into_iter().flatten().collect()
+}
+
+/// The rows of one slice of the average at `y` with `branch_points`.
+fn slice_rows(
+    branch_points: &[(Side, [f64; 2])],
+    y: f64,
+    spacing: f64,
+    ind: &BTreeMap<(i64, Side), Vec<[f64; 2]>>,
+) -> Vec<AgreementRow> {
+    let mut rows = Vec::new();
+    {
+        for (side, b) in branch_points {
             let name = match side {
                 Side::Right => "branch_right",
                 Side::Left => "branch_left",
@@ -138,5 +173,5 @@ pub fn agreement(
             });
         }
     }
-    (rows, warnings)
+    rows
 }

@@ -23,7 +23,7 @@ pub fn targets(
 /// What registration reads of one subject: its decimated target points per
 /// slice and the slice positions that hold airway. Computed once per study
 /// (it is also the medoid's input), a quarter the size of the skeleton.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct SubjectTargets {
     /// Decimated skeleton points, keyed by slice position ([`targets`]).
     pub points: BTreeMap<i64, Vec<[f64; 2]>>,

@@ -246,7 +246,11 @@ pub fn run(global: &GlobalArgs, args: ShapeArgs) -> anyhow::Result<()> {
             &figures.join("mean_shape_pc1"),
             &analysis.mean_shape_vectors(),
         )?;
-        save_svg_png(&figures.join("tps_grid"), &analysis.tps_grid())?;
+        let grid = analysis.tps_grid();
+        save_svg_png(
+            &figures.join("tps_grid"),
+            &grid.warped().map_err(anyhow::Error::msg)?,
+        )?;
         Ok(())
     })?;
     record.write(&out_dir.join("run.json"))?;

@@ -116,14 +116,25 @@ fn progress(n: usize, what: &str) -> indicatif::ProgressBar {
 /// Runs the per-subject stages for every subject (in parallel); failures
 /// are collected, never fatal.
 pub fn prepare_all(study: &AverageStudy, cache: &Path) -> (Vec<Prepared>, Vec<Failed>) {
+    prepare_then(study, cache, |_, p| Ok(p))
+}
+
+/// [`prepare_all`], each subject passed through `then` (with its index in
+/// the study) as soon as it is prepared; an error of `then` fails the subject.
+fn prepare_then<T: Send>(
+    study: &AverageStudy,
+    cache: &Path,
+    then: impl Fn(usize, Prepared) -> anyhow::Result<T> + Sync,
+) -> (Vec<T>, Vec<Failed>) {
     let pb = progress(
         study.subjects.len(),
         "subjects: mask, landmarks, slices, skeletons",
     );
-    let results: Vec<Result<Prepared, Failed>> = study
+    let results: Vec<Result<T, Failed>> = study
         .subjects
         .par_iter()
-        .map(|(id, path)| {
+        .enumerate()
+        .map(|(k, (id, path))| {
             let r = prepare(
                 id,
                 path,
@@ -134,6 +145,7 @@ pub fn prepare_all(study: &AverageStudy, cache: &Path) -> (Vec<Prepared>, Vec<Fa
                 &study.limits,
                 study.truth_passages.get(id).map(PathBuf::as_path),
             )
+            .and_then(|p| then(k, p))
             .map_err(|e| Failed {
                 id: id.clone(),
                 reason: format!("{e:#}"),
@@ -152,6 +164,42 @@ pub fn prepare_all(study: &AverageStudy, cache: &Path) -> (Vec<Prepared>, Vec<Fa
         }
     }
     (ok, failed)
+}
+
+/// A subject as the average holds it: its registration targets in memory,
+/// its skeleton points on disk in a [`SkeletonSpill`] (under `spill_key`)
+/// until feature matching reads them back. Staging each subject as soon as
+/// it is prepared keeps the skeletons of all subjects from being in memory
+/// at once (issue 13: memory flat in the number of subjects).
+#[derive(Debug, Clone)]
+pub struct StagedSubject {
+    /// The subject; its skeleton keeps every field but the points.
+    pub prepared: Prepared,
+    /// What registration reads of it.
+    pub targets: SubjectTargets,
+    /// Its key in the spill (unique per spill).
+    pub spill_key: usize,
+}
+
+/// Stages subject `p` under `key` in `spill`: targets at slice spacing
+/// `slice_spacing_mm` decimated to cells of `point_spacing_mm`
+/// ([`SubjectTargets::of`]), skeleton points to disk.
+pub fn stage(
+    spill: &SkeletonSpill,
+    key: usize,
+    mut p: Prepared,
+    slice_spacing_mm: f64,
+    point_spacing_mm: f64,
+) -> anyhow::Result<StagedSubject> {
+    let targets = SubjectTargets::of(&p.skeleton, slice_spacing_mm, point_spacing_mm);
+    spill
+        .put(key, &mut p.skeleton)
+        .with_context(|| format!("subject {}: keeping its skeleton on disk", p.id))?;
+    Ok(StagedSubject {
+        prepared: p,
+        targets,
+        spill_key: key,
+    })
 }
 
 /// Builds the template slices from a stack: each slice made symmetric,
@@ -240,17 +288,36 @@ pub fn run(study: &AverageStudy) -> anyhow::Result<AverageOutcome> {
     study.average.validate()?;
     let cache = study.out.join("stacks").join("subjects");
     std::fs::create_dir_all(&cache).with_context(|| format!("creating {}", cache.display()))?;
-    let (prepared, failed) = prepare_all(study, &cache);
-    run_prepared(study, prepared, failed)
+    let spill = SkeletonSpill::new()?;
+    let (spacing, cell) = (study.slice.spacing_mm, study.register.point_spacing_mm);
+    let (staged, failed) = prepare_then(study, &cache, |k, p| stage(&spill, k, p, spacing, cell));
+    run_staged(study, &spill, staged, failed)
+}
+
+/// [`run_staged`] on subjects whose skeletons are still in memory.
+pub fn run_prepared(
+    study: &AverageStudy,
+    prepared: Vec<Prepared>,
+    failed: Vec<Failed>,
+) -> anyhow::Result<AverageOutcome> {
+    let spill = SkeletonSpill::new()?;
+    let (spacing, cell) = (study.slice.spacing_mm, study.register.point_spacing_mm);
+    let staged = prepared
+        .into_iter()
+        .enumerate()
+        .map(|(k, p)| stage(&spill, k, p, spacing, cell))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    run_staged(study, &spill, staged, failed)
 }
 
 /// The study-level part of [`run`] on subjects already through the
-/// per-subject stages (`prepared`, with `failed` the ones that were not):
-/// `study.subjects` and `study.input` are not read again. Used by
-/// `pipeline::run`, which caches the per-subject stages.
-pub fn run_prepared(
+/// per-subject stages and staged in `spill` (`subjects`, with `failed` the
+/// ones that were not): `study.subjects` and `study.input` are not read
+/// again. Used by `pipeline::run`, which caches the per-subject stages.
+pub fn run_staged(
     study: &AverageStudy,
-    mut prepared: Vec<Prepared>,
+    spill: &SkeletonSpill,
+    subjects: Vec<StagedSubject>,
     failed: Vec<Failed>,
 ) -> anyhow::Result<AverageOutcome> {
     study.template.validate()?;
@@ -260,32 +327,33 @@ pub fn run_prepared(
         tracing::warn!("{}: left out of the average: {}", f.id, f.reason);
     }
     anyhow::ensure!(
-        prepared.len() >= 2,
+        subjects.len() >= 2,
         "the average needs at least two subjects that complete the per-subject stages; {} did{}",
-        prepared.len(),
+        subjects.len(),
         failed
             .first()
             .map(|f| format!(" (first failure: {}: {})", f.id, f.reason))
             .unwrap_or_default()
     );
     let spacing = study.slice.spacing_mm;
-    // What registration reads of each subject; the skeleton points go to
-    // disk until feature matching (memory flat in the number of subjects).
-    let targets: Vec<SubjectTargets> = prepared
-        .iter()
-        .map(|p| SubjectTargets::of(&p.skeleton, spacing, study.register.point_spacing_mm))
-        .collect();
-    let spill = SkeletonSpill::new()?;
-    for (k, p) in prepared.iter_mut().enumerate() {
-        spill.put(k, &mut p.skeleton)?;
+    let mut prepared = Vec::with_capacity(subjects.len());
+    let mut targets = Vec::with_capacity(subjects.len());
+    let mut spill_keys = Vec::with_capacity(subjects.len());
+    for s in subjects {
+        prepared.push(s.prepared);
+        targets.push(s.targets);
+        spill_keys.push(s.spill_key);
     }
+    let mut clock = PhaseClock::start();
     let pts: Vec<_> = targets.iter().map(|t| &t.points).collect();
     let (m, _) = medoid(&pts, study.template.missing_slice_penalty_mm)?;
+    clock.lap("medoid");
     let template_subject = prepared[m].id.clone();
     let medoid_stack = read_stack(&prepared[m].stack_path)?;
     let mut template = template_from_stack(&medoid_stack, study)?;
     let grid = stack_grid(&medoid_stack);
     let mut warnings = Vec::new();
+    clock.lap("template");
     {
         let k: Vec<usize> = template.iter().map(|t| t.control.len()).collect();
         let n: Vec<usize> = template.iter().map(|t| t.points.points.len()).collect();
@@ -347,6 +415,7 @@ pub fn run_prepared(
     }
     pb.finish_and_clear();
     let (mut main, mut coverage) = main.expect("the main λ is in the list");
+    clock.lap("passes");
     // Paper step 5: the median mask's skeleton becomes the next template.
     for it in 1..study.template.iterations {
         let median = coverage.median(study.average.median_fraction, study.average.filter_sigma_mm);
@@ -387,7 +456,7 @@ pub fn run_prepared(
     drop(targets);
     let mut features = Vec::new();
     for (k, p) in prepared.iter().enumerate() {
-        let skeleton = spill.get(k, &p.skeleton)?;
+        let skeleton = spill.get(spill_keys[k], &p.skeleton)?;
         features.extend(crate::average::features::match_subject(
             &p.id,
             &template,
@@ -397,9 +466,10 @@ pub fn run_prepared(
             &study.average.features,
         ));
     }
-    drop(spill);
+    clock.lap("template iterations, feature matching");
     let mut avg = template_stack(&template, &medoid_stack);
     avg.classes = coverage.median(study.average.median_fraction, study.average.filter_sigma_mm);
+    clock.lap("median mask");
     let sk: Vec<&[SliceSkeleton]> = prepared.iter().map(|p| p.skeleton.as_slice()).collect();
     let individual: Vec<_> = prepared
         .par_iter()
@@ -409,9 +479,11 @@ pub fn run_prepared(
                 .and_then(|s| crate::average::agreement::stack_landmarks(&s))
         })
         .collect();
+    clock.lap("landmarks of the subjects' stacks");
     let (agreement, w) =
         crate::average::agreement::agreement(&avg, &sk, &individual, &study.skeleton);
     warnings.extend(w);
+    clock.lap("landmarks and branch points of the average");
     let outcome = AverageOutcome {
         features,
         agreement,
@@ -427,7 +499,22 @@ pub fn run_prepared(
         warnings,
     };
     write_outputs(&outcome, study, &medoid_stack)?;
+    clock.lap("tables and figures");
     Ok(outcome)
+}
+
+/// Wall time of the average's phases, logged at info level (where the
+/// time goes, issue 13).
+struct PhaseClock(std::time::Instant);
+
+impl PhaseClock {
+    fn start() -> Self {
+        Self(std::time::Instant::now())
+    }
+    fn lap(&mut self, phase: &str) {
+        tracing::info!("average, {phase}: {:.1} s", self.0.elapsed().as_secs_f64());
+        self.0 = std::time::Instant::now();
+    }
 }
 
 fn write_outputs(

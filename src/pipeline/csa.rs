@@ -24,6 +24,7 @@ use crate::skeleton::{Passage, Side, SkeletonParams, label_stack};
 use crate::slice::SliceStack;
 use anyhow::Context;
 use ndarray::Axis;
+use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
@@ -236,21 +237,30 @@ pub fn run(study: &CsaStudy<'_>) -> anyhow::Result<CsaOutcome> {
     let mut failed = Vec::new();
     let mut profiles: Vec<(String, Vec<CsaRow>)> = Vec::new();
     let pb = crate::progress::bar(study.subjects.len() as u64, "csa: label and measure");
-    for s in &study.subjects {
-        let r = (|| -> anyhow::Result<(Vec<CsaRow>, Vec<TruthRow>)> {
-            let (stack, ams_choana) = read_stack_scaled(&s.stack_path)?;
-            let rows = measure_stack(&stack, ams_choana, &study.skeleton, &study.csa)
-                .with_context(|| s.stack_path.display().to_string())?;
-            let t = match &s.truth_path {
-                Some(p) => {
-                    let (codes, a) = read_stack_scaled(p)?;
-                    truth_rows(&s.id, &rows, &measure_truth(&codes, a, &study.csa)?)
-                }
-                None => Vec::new(),
-            };
-            Ok((rows, t))
-        })();
-        pb.inc(1);
+    // Subjects side by side (one stack per worker in memory), their rows
+    // gathered in study order.
+    let results: Vec<anyhow::Result<(Vec<CsaRow>, Vec<TruthRow>)>> = study
+        .subjects
+        .par_iter()
+        .map(|s| {
+            let r = (|| -> anyhow::Result<(Vec<CsaRow>, Vec<TruthRow>)> {
+                let (stack, ams_choana) = read_stack_scaled(&s.stack_path)?;
+                let rows = measure_stack(&stack, ams_choana, &study.skeleton, &study.csa)
+                    .with_context(|| s.stack_path.display().to_string())?;
+                let t = match &s.truth_path {
+                    Some(p) => {
+                        let (codes, a) = read_stack_scaled(p)?;
+                        truth_rows(&s.id, &rows, &measure_truth(&codes, a, &study.csa)?)
+                    }
+                    None => Vec::new(),
+                };
+                Ok((rows, t))
+            })();
+            pb.inc(1);
+            r
+        })
+        .collect();
+    for (s, r) in study.subjects.iter().zip(results) {
         match r {
             Ok((rows, t)) => {
                 area.add(&rows);

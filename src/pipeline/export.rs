@@ -165,18 +165,37 @@ pub fn export(
         })
         .collect();
     let extras = asset_extras(r, opts, params);
-    let glb = gltf::encode_parts(v, &parts, extras.clone(), true)
-        .map_err(|e| anyhow::anyhow!("glTF of `{name}`: {e}"))?;
-    let gltf_json = gltf::encode_parts(v, &parts, extras, false)
-        .map_err(|e| anyhow::anyhow!("glTF of `{name}`: {e}"))?;
     let scale = 1.0 / opts.stl_units.to_mm();
     let named: Vec<(&str, Vec<[u32; 3]>)> = patch_faces
         .iter()
         .map(|(p, f)| (p.name(), f.clone()))
         .collect();
-    let multi = stl::encode_multisolid(v, &named, scale);
-    let scaled: Vec<[f64; 3]> = v.iter().map(|p| p.map(|c| c * scale)).collect();
-    let binary = stl::encode_binary(&scaled, surface.mesh.faces());
+    // The encodings are independent: made side by side.
+    let encode_gltf = || -> anyhow::Result<(Vec<u8>, Vec<u8>)> {
+        let glb = gltf::encode_parts(v, &parts, extras.clone(), true)
+            .map_err(|e| anyhow::anyhow!("glTF of `{name}`: {e}"))?;
+        let json = gltf::encode_parts(v, &parts, extras.clone(), false)
+            .map_err(|e| anyhow::anyhow!("glTF of `{name}`: {e}"))?;
+        Ok((glb, json))
+    };
+    let encode_binary = || {
+        let scaled: Vec<[f64; 3]> = v.iter().map(|p| p.map(|c| c * scale)).collect();
+        stl::encode_binary(&scaled, surface.mesh.faces())
+    };
+    // One STL per patch (metres), each a single named solid (OpenFOAM).
+    let encode_foam = || -> Vec<String> {
+        named
+            .iter()
+            .map(|(n, f)| stl::encode_multisolid(v, &[(*n, f.clone())], 0.001))
+            .collect()
+    };
+    let (gltfs, (multi, (binary, foam_stls))) = rayon::join(encode_gltf, || {
+        rayon::join(
+            || stl::encode_multisolid(v, &named, scale),
+            || rayon::join(encode_binary, encode_foam),
+        )
+    });
+    let (glb, gltf_json) = gltfs?;
     let report_json = serde_json::to_vec_pretty(r)?;
 
     // OpenFOAM case (metres, aligned frame).
@@ -202,11 +221,6 @@ pub fn export(
             .map(|p| (p.name().to_string(), *p == Patch::Wall))
             .collect(),
     };
-    // One STL per patch (metres), each a single named solid.
-    let foam_stls: Vec<String> = named
-        .iter()
-        .map(|(n, f)| stl::encode_multisolid(v, &[(*n, f.clone())], 0.001))
-        .collect();
 
     let mut files = Vec::new();
     let mut put = |path: PathBuf, bytes: &[u8]| -> anyhow::Result<()> {

@@ -9,7 +9,7 @@
 //!    that fails is cached as a failure too (its
 //!    reason), marked `failed` in `tables/subjects.csv` and left out of
 //!    everything after.
-//! 2. **average** ([`super::average::run_prepared`]), keyed by the prepare
+//! 2. **average** ([`super::average::run_staged`]), keyed by the prepare
 //!    keys of the subjects used + `[slice]`, `[skeleton]`, `[template]`,
 //!    `[register]`, `[average]`.
 //! 3. **csa** ([`super::csa`]), keyed by the average's key + `[csa]`,
@@ -49,8 +49,10 @@
 //! they do not clean up temporary files ([`Cache::open_shared`]); the next
 //! `run` does.
 
+use super::average::{StagedSubject, stage};
 use super::cache::{Cache, Entry, KeyBuilder, Lookup};
 use super::prepare::{Input, Prepared, prepare_with, read_stack_scaled};
+use super::skeleton_spill::SkeletonSpill;
 use crate::io::ReadLimits;
 use crate::prep::mask::LabelSpec;
 use crate::report::table::{Table, Values};
@@ -376,8 +378,11 @@ struct Inputs {
 /// The prepare stage's outcome.
 struct PrepareOut {
     rows: Vec<SubjectRow>,
-    /// (prepare key, subject) of the prepared subjects.
-    prepared: Vec<(String, Prepared)>,
+    /// (prepare key, subject) of the prepared subjects, staged for the
+    /// average as each was prepared (skeleton points in `spill`).
+    prepared: Vec<(String, StagedSubject)>,
+    /// Where their skeleton points are.
+    spill: SkeletonSpill,
 }
 
 /// The average's cache entry and key, and its stack when a later stage
@@ -583,7 +588,9 @@ impl Runner<'_> {
         };
         let pb = crate::progress::bar(idx.len() as u64, "prepare");
         let p = &study.params;
-        let results: Vec<(String, PrepareResult)> = idx
+        let spill = SkeletonSpill::new()?;
+        let (spacing, cell) = (p.slice.spacing_mm, p.register.point_spacing_mm);
+        let results: Vec<(String, PrepareResult<StagedSubject>)> = idx
             .par_iter()
             .map(|&i| {
                 let s = &study.subjects[i];
@@ -622,14 +629,15 @@ impl Runner<'_> {
                     study,
                     opts,
                     mode == Mode::Compute,
-                );
+                )
+                .and_then(|pr| stage(&spill, i, pr, spacing, cell).map_err(|e| format!("{e:#}")));
                 pb.inc(1);
                 (key, r)
             })
             .collect();
         pb.finish_and_clear();
         let mut rows: Vec<SubjectRow> = Vec::new();
-        let mut prepared: Vec<(String, Prepared)> = Vec::new();
+        let mut prepared: Vec<(String, StagedSubject)> = Vec::new();
         let mut missing: Vec<&str> = Vec::new();
         let (mut cached, mut computed, mut corrupt) = (0, 0, 0);
         let mut duplicates = 0;
@@ -661,12 +669,12 @@ impl Runner<'_> {
                     self.entries.push(format!("prepare/{key}"));
                     corrupt += usize::from(was_corrupt);
                     match value {
-                        Ok(pr) => {
-                            for w in &pr.warnings {
+                        Ok(st) => {
+                            for w in &st.prepared.warnings {
                                 tracing::warn!("{}: {w}", s.id);
                             }
-                            row.ams_choana_mm = Some(pr.ams_choana_mm);
-                            prepared.push((key, pr));
+                            row.ams_choana_mm = Some(st.prepared.ams_choana_mm);
+                            prepared.push((key, st));
                         }
                         Err(why) => row.failure = Some(format!("prepare: {why}")),
                     }
@@ -754,7 +762,8 @@ impl Runner<'_> {
             );
         }
         // The subjects' stacks in the output layout (stacks/subjects/<id>.nrrd).
-        for (_, pr) in prepared.iter().filter(|_| self.copies(Stage::Prepare)) {
+        for (_, st) in prepared.iter().filter(|_| self.copies(Stage::Prepare)) {
+            let pr = &st.prepared;
             let bytes = std::fs::read(&pr.stack_path)
                 .with_context(|| format!("reading {}", pr.stack_path.display()))?;
             crate::io::atomic::write_bytes(
@@ -766,7 +775,11 @@ impl Runner<'_> {
                 &bytes,
             )?;
         }
-        Ok(PrepareOut { rows, prepared })
+        Ok(PrepareOut {
+            rows,
+            prepared,
+            spill,
+        })
     }
 
     /// A population stage through the cache ([`population_stage`]): its
@@ -825,8 +838,8 @@ impl Runner<'_> {
     }
 
     /// Stage 2, average: the template, registrations and median mask. The
-    /// subjects' skeletons are moved into it (no later stage reads them),
-    /// so they are held once and dropped with the average.
+    /// subjects' registration targets are moved into it (no later stage
+    /// reads them), so they are held once and dropped with the average.
     fn average(&mut self, prep: &mut PrepareOut) -> anyhow::Result<AverageOut> {
         let (study, opts, input) = (self.study, self.opts, self.input);
         let p = &study.params;
@@ -834,8 +847,8 @@ impl Runner<'_> {
         let key = prep
             .prepared
             .iter()
-            .fold(KeyBuilder::new("average"), |k, (key, pr)| {
-                k.text("subject", &pr.id).text("prepare", key)
+            .fold(KeyBuilder::new("average"), |k, (key, st)| {
+                k.text("subject", &st.prepared.id).text("prepare", key)
             })
             .json("slice", &p.slice)
             .json("skeleton", &p.skeleton)
@@ -852,17 +865,16 @@ impl Runner<'_> {
                     .join(","),
             )
             .finish();
-        let used: Vec<Prepared> = prep
+        let used: Vec<StagedSubject> = prep
             .prepared
             .iter_mut()
-            .map(|(_, p)| {
-                let skeleton = std::mem::take(&mut p.skeleton);
-                Prepared {
-                    skeleton,
-                    ..p.clone()
-                }
+            .map(|(_, st)| StagedSubject {
+                prepared: st.prepared.clone(),
+                targets: std::mem::take(&mut st.targets),
+                spill_key: st.spill_key,
             })
             .collect();
+        let spill = &prep.spill;
         let failed: Vec<super::average::Failed> = rows
             .iter()
             .filter_map(|r| {
@@ -885,7 +897,7 @@ impl Runner<'_> {
                 limits: opts.limits,
                 truth_passages: Default::default(),
             };
-            let o = super::average::run_prepared(&st, used, failed)?;
+            let o = super::average::run_staged(&st, spill, used, failed)?;
             Ok(StageInfo {
                 summary: crate::cli::average::summary(&o, p.register.lambda),
                 warnings: o.warnings.clone(),
@@ -930,10 +942,10 @@ impl Runner<'_> {
                 subjects: prep
                     .prepared
                     .iter()
-                    .map(|(_, p)| super::csa::CsaSubject {
-                        id: p.id.clone(),
-                        stack_path: p.stack_path.clone(),
-                        truth_path: p.truth_path.clone(),
+                    .map(|(_, st)| super::csa::CsaSubject {
+                        id: st.prepared.id.clone(),
+                        stack_path: st.prepared.stack_path.clone(),
+                        truth_path: st.prepared.truth_path.clone(),
                     })
                     .collect(),
                 average: Some((average, *mean_ams_choana)),
@@ -1153,10 +1165,10 @@ fn population_stage(
 }
 
 /// The outcome of one subject's prepare stage.
-enum PrepareResult {
+enum PrepareResult<T = Prepared> {
     /// The stage ran or came from the cache: the subject, or its failure.
     Done {
-        value: Result<Prepared, String>,
+        value: Result<T, String>,
         hit: bool,
         was_corrupt: bool,
     },
@@ -1164,6 +1176,25 @@ enum PrepareResult {
     Error(String),
     /// Not in the cache, and not to be computed (a reduce).
     Missing,
+}
+
+impl<T> PrepareResult<T> {
+    /// The subject passed through `f` (a failure of `f` fails the subject).
+    fn and_then<U>(self, f: impl FnOnce(T) -> Result<U, String>) -> PrepareResult<U> {
+        match self {
+            PrepareResult::Done {
+                value,
+                hit,
+                was_corrupt,
+            } => PrepareResult::Done {
+                value: value.and_then(f),
+                hit,
+                was_corrupt,
+            },
+            PrepareResult::Error(e) => PrepareResult::Error(e),
+            PrepareResult::Missing => PrepareResult::Missing,
+        }
+    }
 }
 
 /// A subject's prepare entry, computed and stored on a miss when

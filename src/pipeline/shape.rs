@@ -409,45 +409,32 @@ pub fn run_to(
     )
     .with_context(|| format!("shape analysis of {}", study_dir.display()))?;
     time("shape: GPA, PCA, ANOVA", t);
+    // Independent of each other: the bilateral symmetry analysis, the
+    // model quality and the TPS grid's spline, side by side (each
+    // deterministic, so any thread count gives the same results).
     let t = Instant::now();
-    let symmetry = if params.symmetry && !dataset.pairs.is_empty() {
-        let (set, sliders, pairs) = dataset.symmetric_part()?;
-        Some(bilat_symmetry(
-            &set,
-            &sliders,
-            &pairs,
-            &SymmetryParams {
-                gpa: params.analysis.gpa.clone(),
-                permutations: params.analysis.permutations,
-                seed: params.analysis.seed,
-            },
-        )?)
-    } else {
-        None
-    };
-    let asymmetry_anova = match (&symmetry, &formula) {
-        (Some(sym), Some(f)) => {
-            let g = crate::shape::analysis::with_centroid_size(
+    let grid = analysis.tps_grid();
+    let (asym, (quality, warped_grid)) = rayon::join(
+        || {
+            asymmetry(
+                &dataset,
+                &analysis,
                 groups.as_ref(),
-                &dataset.set.specimens,
-                &analysis.gpa.centroid_size,
-            );
-            Some(crate::shape::anova::anova_type1(
-                &crate::shape::pca::two_d_array(&sym.asymmetric),
-                f,
-                &g,
-                &dataset.set.specimens,
-                &dataset.set.names,
-                params.analysis.permutations,
-                params.analysis.seed,
-            )?)
-        }
-        _ => None,
-    };
-    time("shape: asymmetry", t);
-    let t = Instant::now();
-    let quality = model_quality(&analysis.gpa.coords, &analysis.pca, &params.quality)?;
-    time("shape: model quality", t);
+                formula.as_ref(),
+                params,
+            )
+        },
+        || {
+            rayon::join(
+                || model_quality(&analysis.gpa.coords, &analysis.pca, &params.quality),
+                || grid.warped(),
+            )
+        },
+    );
+    let (symmetry, asymmetry_anova) = asym?;
+    let quality = quality?;
+    let warped_grid = warped_grid.map_err(anyhow::Error::msg)?;
+    time("shape: asymmetry, model quality, TPS grid", t);
 
     let t = Instant::now();
     let tdir = out_dir.join("tables");
@@ -480,7 +467,7 @@ pub fn run_to(
     save_svg_png(&fdir.join("pca_scatter"), &analysis.scatter())?;
     save_svg_png(&fdir.join("scree"), &analysis.scree())?;
     save_svg_png(&fdir.join("mean_shape_pc1"), &analysis.mean_shape_vectors())?;
-    save_svg_png(&fdir.join("tps_grid"), &analysis.tps_grid())?;
+    save_svg_png(&fdir.join("tps_grid"), &warped_grid)?;
     save_svg_png(
         &fdir.join("model_quality"),
         &QualityFigure {
@@ -521,6 +508,52 @@ pub fn run_to(
         quality,
         timings,
     })
+}
+
+/// The bilateral symmetry analysis (when asked for and the dataset has
+/// pairs) and the ANOVA of its asymmetric component on `formula`.
+fn asymmetry(
+    dataset: &NasalDataset,
+    analysis: &crate::shape::analysis::Analysis,
+    groups: Option<&Groups>,
+    formula: Option<&crate::shape::formula::Formula>,
+    params: &ShapeStudyParams,
+) -> anyhow::Result<(Option<Symmetry>, Option<Vec<crate::shape::anova::AnovaRow>>)> {
+    let symmetry = if params.symmetry && !dataset.pairs.is_empty() {
+        let (set, sliders, pairs) = dataset.symmetric_part()?;
+        Some(bilat_symmetry(
+            &set,
+            &sliders,
+            &pairs,
+            &SymmetryParams {
+                gpa: params.analysis.gpa.clone(),
+                permutations: params.analysis.permutations,
+                seed: params.analysis.seed,
+            },
+        )?)
+    } else {
+        None
+    };
+    let asymmetry_anova = match (&symmetry, formula) {
+        (Some(sym), Some(f)) => {
+            let g = crate::shape::analysis::with_centroid_size(
+                groups,
+                &dataset.set.specimens,
+                &analysis.gpa.centroid_size,
+            );
+            Some(crate::shape::anova::anova_type1(
+                &crate::shape::pca::two_d_array(&sym.asymmetric),
+                f,
+                &g,
+                &dataset.set.specimens,
+                &dataset.set.names,
+                params.analysis.permutations,
+                params.analysis.seed,
+            )?)
+        }
+        _ => None,
+    };
+    Ok((symmetry, asymmetry_anova))
 }
 
 /// `shape_points.csv`: point (1-based), kind, y_mm (normalised),

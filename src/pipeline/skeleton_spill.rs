@@ -3,9 +3,13 @@
 //! The skeleton pixels are most of what the average holds per subject
 //! (about 40 000 points of 24 bytes for a phantom subject, against a quarter
 //! of that for the decimated registration targets), and only feature
-//! matching at the very end reads them. So the average moves them to a
-//! temporary file per subject and reads one subject back at a time: memory
-//! stays flat in the number of subjects (issue 13's cost curve). The file
+//! matching at the very end reads them. So each subject's points go to a
+//! temporary file as soon as the subject is prepared
+//! ([`super::average::stage`]), and feature matching reads one subject back
+//! at a time: memory stays flat in the number of subjects (issue 13's cost
+//! curve; spilling only when the average started left every skeleton in
+//! memory at once at the end of the per-subject stage, and the freed memory
+//! stayed in the process: 1 thread, 287 → 398 MiB from 20 to 80 subjects). The file
 //! holds the exact bits of every coordinate, so the features are the same
 //! as from the skeleton in memory.
 //!

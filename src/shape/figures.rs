@@ -435,31 +435,56 @@ impl TpsGrid {
     }
 }
 
+impl TpsGrid {
+    /// The grid with its spline fitted and its lines warped once, to be
+    /// drawn any number of times (an SVG and a PNG: the fit of a 3-D shape
+    /// of a few thousand points is a dense solve of that size).
+    pub fn warped(&self) -> Result<WarpedTpsGrid<'_>, String> {
+        Ok(WarpedTpsGrid {
+            grid: self,
+            lines: self.warped_lines()?,
+        })
+    }
+}
+
+/// A [`TpsGrid`] with its warped lines ([`TpsGrid::warped`]).
+pub struct WarpedTpsGrid<'a> {
+    grid: &'a TpsGrid,
+    lines: Vec<Vec<(f64, f64)>>,
+}
+
 impl Figure for TpsGrid {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String>
     where
         DB::ErrorType: 'static,
     {
-        let grid = self.warped_lines()?;
-        let tgt = &self.reference + (&self.target - &self.reference) * self.magnification;
-        let (r, t) = (xy(&self.reference), xy(&tgt));
+        self.warped()?.draw(root)
+    }
+}
+
+impl Figure for WarpedTpsGrid<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String>
+    where
+        DB::ErrorType: 'static,
+    {
+        let grid = self.lines.clone();
+        let g = self.grid;
+        let tgt = &g.reference + (&g.target - &g.reference) * g.magnification;
+        let (r, t) = (xy(&g.reference), xy(&tgt));
         let all: Vec<(f64, f64)> = grid.iter().flatten().chain(&r).chain(&t).copied().collect();
         let (xr, yr) = bounds(all.iter());
         let (xr, yr) = equal_aspect(xr, yr, 760.0, 470.0);
-        let mut mag = if (self.magnification - 1.0).abs() > 1e-12 {
-            format!(", difference ×{}", self.magnification)
+        let mut mag = if (g.magnification - 1.0).abs() > 1e-12 {
+            format!(", difference ×{}", g.magnification)
         } else {
             String::new()
         };
-        if self.reference.ncols() == 3 {
+        if g.reference.ncols() == 3 {
             mag.push_str(" (x–y plane of 3-D shapes)");
         }
         let mut chart = ChartBuilder::on(root)
             .caption(
-                format!(
-                    "TPS grid: {} → {}{mag}",
-                    self.reference_label, self.target_label
-                ),
+                format!("TPS grid: {} → {}{mag}", g.reference_label, g.target_label),
                 (FONT, 20),
             )
             .margin(15)
@@ -489,13 +514,13 @@ impl Figure for TpsGrid {
         chart
             .draw_series(r.iter().map(|p| Circle::new(*p, 4, rc.filled())))
             .map_err(e)?
-            .label(self.reference_label.clone())
+            .label(g.reference_label.clone())
             .legend(move |(x, y)| Circle::new((x + 10, y), 4, rc.filled()));
         let tc = palette(1);
         chart
             .draw_series(t.iter().map(|p| Circle::new(*p, 4, tc.filled())))
             .map_err(e)?
-            .label(self.target_label.clone())
+            .label(g.target_label.clone())
             .legend(move |(x, y)| Circle::new((x + 10, y), 4, tc.filled()));
         chart
             .configure_series_labels()

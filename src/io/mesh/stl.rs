@@ -11,6 +11,7 @@
 use super::{RawMesh, check_count};
 use crate::io::error::Problem;
 use crate::io::limits::ReadLimits;
+use rayon::prelude::*;
 use std::io::Cursor;
 
 fn format(message: impl Into<String>) -> Problem {
@@ -203,9 +204,10 @@ pub fn encode_multisolid(
     use std::fmt::Write;
     let d = (6.0 - scale.log10()).round().clamp(0.0, 15.0) as usize;
     let v: Vec<[f64; 3]> = vertices.iter().map(|p| p.map(|c| c * scale)).collect();
-    let mut s = String::new();
-    for (name, faces) in parts {
-        let _ = writeln!(s, "solid {name}");
+    // Facets are formatted in chunks side by side (the text is the same as
+    // one pass in order: most of the export's time was this formatting).
+    let facets = |faces: &[[u32; 3]]| {
+        let mut s = String::with_capacity(faces.len() * 260);
         for t in faces {
             let p = t.map(|i| v[i as usize]);
             let n = unit_normal(p);
@@ -216,7 +218,20 @@ pub fn encode_multisolid(
             }
             s.push_str("    endloop\n  endfacet\n");
         }
+        s
+    };
+    let mut s = String::new();
+    for (name, faces) in parts {
+        let _ = writeln!(s, "solid {name}");
+        let chunks: Vec<String> = faces.par_chunks(FACET_CHUNK).map(facets).collect();
+        s.reserve(chunks.iter().map(String::len).sum());
+        for c in &chunks {
+            s.push_str(c);
+        }
         let _ = writeln!(s, "endsolid {name}");
     }
     s
 }
+
+/// Facets per chunk of the ASCII STL writer.
+const FACET_CHUNK: usize = 8192;
