@@ -366,7 +366,9 @@ def plot(rows, log):
     import numpy as np
 
     def short(inp):
-        return inp if len(inp) <= 38 else inp[:36] + "…"
+        # Keep the λ suffix of the TPS-RPM rows readable.
+        inp = inp.replace(" every 5mm", "/5mm").replace(", lambda ", ", λ ")
+        return inp if len(inp) <= 44 else inp[:42] + "…"
 
     labels = [f"{r['operation']}: {short(r['input'])}\n{r['peer']}" for r in rows]
     y = np.arange(len(rows))
