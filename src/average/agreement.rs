@@ -149,29 +149,26 @@ fn slice_rows(
     spacing: f64,
     ind: &BTreeMap<(i64, Side), Vec<[f64; 2]>>,
 ) -> Vec<AgreementRow> {
-    let mut rows = Vec::new();
-    {
-        for (side, b) in branch_points {
+    branch_points
+        .iter()
+        .filter_map(|(side, b)| {
             let name = match side {
                 Side::Right => "branch_right",
                 Side::Left => "branch_left",
-                Side::Common => continue,
+                Side::Common => return None,
             };
-            let Some(pts) = ind.get(&(slice_key(y, spacing), *side)) else {
-                continue;
-            };
+            let pts = ind.get(&(slice_key(y, spacing), *side))?;
             let n = pts.len();
             let m = pts.iter().fold([0.0, 0.0], |a, p| {
                 [a[0] + p[0] / n as f64, a[1] + p[1] / n as f64]
             });
-            rows.push(AgreementRow {
+            Some(AgreementRow {
                 name: name.into(),
                 y_mm: y,
                 average: [b[0], y, b[1]],
                 mean: [m[0], y, m[1]],
                 n,
-            });
-        }
-    }
-    rows
+            })
+        })
+        .collect()
 }

@@ -294,22 +294,6 @@ pub fn run(study: &AverageStudy) -> anyhow::Result<AverageOutcome> {
     run_staged(study, &spill, staged, failed)
 }
 
-/// [`run_staged`] on subjects whose skeletons are still in memory.
-pub fn run_prepared(
-    study: &AverageStudy,
-    prepared: Vec<Prepared>,
-    failed: Vec<Failed>,
-) -> anyhow::Result<AverageOutcome> {
-    let spill = SkeletonSpill::new()?;
-    let (spacing, cell) = (study.slice.spacing_mm, study.register.point_spacing_mm);
-    let staged = prepared
-        .into_iter()
-        .enumerate()
-        .map(|(k, p)| stage(&spill, k, p, spacing, cell))
-        .collect::<anyhow::Result<Vec<_>>>()?;
-    run_staged(study, &spill, staged, failed)
-}
-
 /// The study-level part of [`run`] on subjects already through the
 /// per-subject stages and staged in `spill` (`subjects`, with `failed` the
 /// ones that were not): `study.subjects` and `study.input` are not read

@@ -46,18 +46,10 @@ use nalgebra::Vector3;
 use ndarray::Array3;
 use std::sync::OnceLock;
 
-/// The iso-surface `value = level` of `values` on `geometry`, crossing at
-/// half an edge towards the padding.
-pub fn iso_surface(
-    values: &Array3<f64>,
-    geometry: &Geometry,
-    level: f64,
-) -> Result<TriMesh, MeshError> {
-    iso_surface_padded(values, geometry, level, [0.5; 3])
-}
-
-/// The iso-surface with a chosen crossing position towards the padding (see
-/// the module docs and [`super::marching::iso_surface_padded`]).
+/// The iso-surface `value = level` of `values` on `geometry`, with a chosen
+/// crossing position towards the padding (see the module docs and
+/// [`super::marching::iso_surface_padded`]; `[0.5; 3]` crosses at half an
+/// edge). The export reaches it through [`super::Extractor`].
 pub fn iso_surface_padded(
     values: &Array3<f64>,
     geometry: &Geometry,
@@ -66,11 +58,6 @@ pub fn iso_surface_padded(
 ) -> Result<TriMesh, MeshError> {
     let (verts, faces) = extract(values, geometry, level, pad_fraction);
     TriMesh::new(verts, faces)
-}
-
-/// The surface of a binary mask (level 0.5 of its 0/1 indicator).
-pub fn mask_surface(mask: &Array3<bool>, geometry: &Geometry) -> Result<TriMesh, MeshError> {
-    iso_surface(&mask.mapv(|b| if b { 1.0 } else { 0.0 }), geometry, 0.5)
 }
 
 // ------------------------------------------------------------ cube geometry
@@ -854,7 +841,7 @@ mod tests {
             let d = ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) + (p[2] - c[2]).powi(2)).sqrt();
             r - d
         });
-        let m = iso_surface(&vol, &g, 0.0).unwrap();
+        let m = iso_surface_padded(&vol, &g, 0.0, [0.5; 3]).unwrap();
         assert_closed_two_manifold(&m).unwrap();
         let v = m.signed_volume().0;
         let exact = 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
