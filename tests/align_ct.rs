@@ -4,7 +4,8 @@
 //! Measured (release, this session): the CT septum plane is within 0.2–5.6°
 //! of the label plane; the choana within 0.5–1.7 mm on 4 cases but 7–45 mm
 //! off on 4 (the midline air picked is not the nasopharynx's); the bone AMS
-//! 8–17 mm from the label surrogate; P044 fails (no bone in the window, the
+//! 8–17 mm from the label surrogate (session 10, against the step rule:
+//! 5–24 mm); P044 fails (no bone in the window, the
 //! floor found is the oral air below the palate). These are regression
 //! bounds on what works (the plane, the share of cases that get landmarks),
 //! not the target.
@@ -93,8 +94,9 @@ fn ct_landmarks_agree_with_the_label_landmarks_of_the_same_case() {
             r.0,
             r.3
         );
-        // Bone AMS vs the label surrogate (the anterior end of the air
-        // floor): different points, 6.7–17.7 mm apart, bone behind.
-        assert!(r.1 < 20.0, "{}: CT AMS {} mm off the label AMS", r.0, r.1);
+        // Bone AMS vs the label surrogate (the top of the step down into
+        // the vestibule): different points, 5.1–23.5 mm apart (P059 23.5,
+        // P092 13.4, the others ≤ 12.0; with the trough rule before, 6.7–17.7).
+        assert!(r.1 < 25.0, "{}: CT AMS {} mm off the label AMS", r.0, r.1);
     }
 }

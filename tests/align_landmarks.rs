@@ -122,7 +122,23 @@ fn landmarks_do_not_move_with_resampling_or_a_flipped_axis() {
     let Some(root) = common::shared("data/nasalseg/labels") else {
         return;
     };
-    let ids = ["P001", "P020", "P044", "P087", "P127"];
+    // All 27 cases (`IDS=P001,P020` for a few). Measured: AMS moves ≤ 1.0 mm
+    // (P059), choana ≤ 0.82 mm (P001).
+    let ids: Vec<String> = match std::env::var("IDS") {
+        Ok(s) => s.split(',').map(String::from).collect(),
+        Err(_) => {
+            let mut ids: Vec<String> = std::fs::read_dir(&root)
+                .unwrap()
+                .filter_map(|e| {
+                    let name = e.unwrap().file_name().into_string().unwrap();
+                    name.strip_suffix("_seg.nrrd").map(String::from)
+                })
+                .collect();
+            ids.sort();
+            assert_eq!(ids.len(), 27);
+            ids
+        }
+    };
     ids.par_iter().for_each(|id| {
         let labels = io::read_volume(root.join(format!("{id}_seg.nrrd")), &ReadLimits::default())
             .unwrap()

@@ -1,10 +1,10 @@
 //! Automatic landmarks against the synthetic cohort's ground truth (posed
-//! subjects, rotations up to 15°). Measured and printed per subject. The
-//! issue's target is AMS and choana within 2 mm and the mid-sagittal normal
-//! within 3°: choana and normal meet it; the AMS surrogate (head-frame floor
-//! rule) meets it for 11 of 12 subjects, the twelfth 3.05 mm off (it slides
-//! up the rising vestibule floor), so its bounds here are the measured ones,
-//! to catch regressions.
+//! subjects, rotations up to 15°). Measured and printed per subject; the
+//! issue's target: AMS and choana within 2 mm and the mid-sagittal normal
+//! within 3° for every subject. Measured (seed 7, 12 subjects): AMS ≤ 1.43
+//! mm (the step rule of `align::ams`, about 1 mm in front of the step's
+//! top), choana ≤ 0.27 mm, normal ≤ 0.47°; `PHANTOM_N=30 PHANTOM_SEED=1..3`:
+//! AMS ≤ 1.60 mm.
 
 use nalgebra::Vector3;
 use rayon::prelude::*;
@@ -15,11 +15,14 @@ use rhinomorph::prep::mask::{self, MaskParams};
 
 #[test]
 fn automatic_landmarks_find_the_phantom_truth() {
-    let specs = cohort::plan(Some(12), &[], &PhantomParams::default()).unwrap();
+    // PHANTOM_N / PHANTOM_SEED explore other cohorts (the asserted one: 12, seed 7).
+    let env = |k: &str, d: u64| std::env::var(k).map_or(d, |v| v.parse().unwrap());
+    let (n, seed) = (env("PHANTOM_N", 12) as usize, env("PHANTOM_SEED", 7));
+    let specs = cohort::plan(Some(n), &[], &PhantomParams::default()).unwrap();
     let rows: Vec<(String, f64, f64, f64)> = specs
         .par_iter()
         .map(|spec| {
-            let s = cohort::generate_one(spec, 7);
+            let s = cohort::generate_one(spec, seed);
             let labels = rhinomorph::volume::Volume {
                 data: s.rasters.seg.data.mapv(i32::from),
                 geometry: s.rasters.seg.geometry,
@@ -53,10 +56,5 @@ fn automatic_landmarks_find_the_phantom_truth() {
     );
     assert!(worst.1 < 2.0, "choana off by {} mm", worst.1);
     assert!(worst.2 < 3.0, "normal off by {}°", worst.2);
-    // Head-frame floor rule (ams::floor_end_head_frame), seed 7: 11 of 12
-    // within 2 mm, worst 3.05 mm (S007, 2.9 mm along y); the scanner-frame
-    // rule reached 5.6 mm. The 2 mm is not met for every subject.
-    let within_2mm = rows.iter().filter(|r| r.1 < 2.0).count();
-    assert!(within_2mm >= 11, "only {within_2mm} of 12 AMS within 2 mm");
-    assert!(worst.0 < 3.5, "AMS off by {} mm", worst.0);
+    assert!(worst.0 < 2.0, "AMS off by {} mm", worst.0);
 }

@@ -2,31 +2,33 @@
 //! mid-sagittal plane shared by the landmark finders.
 //!
 //! **AMS** (surrogate; the paper places it by hand on the bone): on the
-//! mid-sagittal plane, at the anterior end of the nasal floor. Per side, in
-//! the plane's in-plane coordinates (anteriority `a`, height `h` along LPS +z
-//! projected on the plane): the floor height is the 5th percentile of the
-//! heights of the side's voxels in the anterior third of the cavity; the
-//! anterior end is the most anterior 1 mm bin of `a` (from the 2nd-percentile
-//! front of the side) whose lowest voxel lies within 1.5 mm of that floor
-//! height — in front of it the vestibule floor rises. Both are averaged over
-//! the two sides and put on the plane.
+//! mid-sagittal plane, at the anterior end of the nasal floor, where the
+//! floor steps down into the vestibule. Per side, in the plane's in-plane
+//! coordinates (anteriority `a`, height `h`): the floor profile is the mean
+//! height of the lowest voxels per 1 mm bin of `a`; its ridge is the highest
+//! point in the front half (behind the nostril edge); the vestibule is the
+//! part in front of the ridge more than 2 mm below it, its length counted
+//! softly; AMS lies that far behind the side's front, at the ridge's height.
+//! Both sides are averaged and put on the plane ([`side_floor_end`]).
 //!
-//! **Head frame** ([`floor_end_head_frame`], used by the label path): "flat"
+//! **Head frame** ([`floor_end_head_frame`], used by the label path): "up"
 //! and "anterior" measured along scanner +z and its in-plane normal make the
 //! point depend on the head's pitch (on the demo cohort the AMS y error
 //! followed the pitch, correlation −0.98, and was the shape analysis's PC1).
 //! So the rule is rerun with "anterior" along the choana → AMS line until
-//! AMS settles. On the posed phantom (`tests/align_phantom.rs`, 12 subjects,
-//! seed 7) AMS is then within 0.8–3.1 mm of the truth (11 of 12 within
-//! 2 mm; the scanner frame reached 5.6 mm): the 1.5 mm height tolerance,
-//! needed because NasalSeg slices are 1.5 mm thick, still lets the point
-//! slide up the phantom's 20° vestibule floor.
+//! AMS settles.
 //!
-//! The real labels do not look like the phantom here (`examples/floor_profile.rs`,
-//! 8 cases): the front 8–16 mm of the label floor is a trough 2–6 mm *below*
-//! the nasal floor, which then steps up 5–10 mm over a few mm; this rule
-//! puts AMS in that trough (4–7 mm behind the label front), 6–18 mm in
-//! front of the bone AMS of the CT of the same case (`tests/align_ct.rs`).
+//! **Measured.** Posed phantom (`tests/align_phantom.rs`, 12 subjects, seed
+//! 7, rotations up to 15°, 0.6 × 0.6 × 1.5 mm voxels): AMS within 1.43 mm of
+//! the truth (102 subjects over 4 seeds: 1.60 mm), about 1 mm in front of the
+//! step's top (the 2 mm level on its 65° slope). The 27 real label cases
+//! (`tests/align_landmarks.rs`): resampled to 0.8 mm isotropic AMS moves by
+//! at most 1.0 mm. In the head frame the real label floors rise from the
+//! choana to a ridge and drop 5–9 mm into a trough under the vestibule
+//! (`examples/floor_profile.rs`); on 6 of the 9 cases with a CT the bone AMS
+//! of the CT lies within 2.5 mm (along `a`) of this point, 1–5 mm below it
+//! (the earlier rule, the front end of the trough, lay 6–18 mm in front of
+//! the bone).
 
 use crate::prep::{AirwayClass, AirwayMask};
 use nalgebra::Vector3;
@@ -147,11 +149,56 @@ pub fn floor_end(mask: &AirwayMask, axes: &PlaneAxes) -> Option<Vector3<f64>> {
     SideVoxels::of(mask).floor_end(axes)
 }
 
+/// The anterior end of the trough's floor under the vestibule, LPS mm
+/// (`None` when a side is empty): per side, the most anterior 1 mm bin of
+/// anteriority (from the 2nd-percentile front) whose lowest voxel lies
+/// within 1.5 mm of the 5th-percentile height of the anterior third's
+/// voxels, at that height; the sides averaged. This was the AMS surrogate
+/// until the step rule ([`floor_end`]); it stays as the anchor of the CT's
+/// bone search ([`super::ct`]), whose window was measured around it (the
+/// bone AMS lies 6–18 mm behind it on the 9 NasalSeg CTs).
+pub fn trough_front(mask: &AirwayMask, axes: &PlaneAxes) -> Option<Vector3<f64>> {
+    let (sup, ant) = (axes.sup, axes.ant);
+    let mut fronts = Vec::new();
+    let mut heights = Vec::new();
+    for side in &SideVoxels::of(mask).sides {
+        let hs: Vec<(f64, f64)> = side.iter().map(|p| (sup.dot(p), ant.dot(p))).collect();
+        if hs.len() < 50 {
+            return None;
+        }
+        let mut a: Vec<f64> = hs.iter().map(|h| h.1).collect();
+        a.sort_unstable_by(|x, y| y.total_cmp(x)); // most anterior first
+        let front = a[(a.len() as f64 * 0.02) as usize];
+        let back = a[(a.len() as f64 * 0.98) as usize];
+        let third = front - (front - back) / 3.0;
+        let mut z: Vec<f64> = hs.iter().filter(|h| h.1 >= third).map(|h| h.0).collect();
+        z.sort_unstable_by(f64::total_cmp);
+        let floor = z[(z.len() as f64 * 0.05) as usize];
+        let nbins = ((front - back).max(1.0)).ceil() as usize + 1;
+        let mut low = vec![f64::INFINITY; nbins];
+        for h in &hs {
+            if h.1 <= front && h.1 >= back {
+                let b = ((front - h.1).floor() as usize).min(nbins - 1);
+                low[b] = low[b].min(h.0);
+            }
+        }
+        let b = low.iter().position(|&l| l <= floor + 1.5).unwrap_or(0);
+        fronts.push(front - b as f64 - 0.5);
+        heights.push(floor);
+    }
+    let front = 0.5 * (fronts[0] + fronts[1]);
+    let height = 0.5 * (heights[0] + heights[1]);
+    Some(axes.at(front, height, 0.0))
+}
+
 /// The LPS positions (mm) of the right and left cavity voxels of a mask, in
-/// array order: gathered once for the repeated [`floor_end`] of the head
-/// frame (on a 1-mm normalised stack of 10 M voxels the scan was most of
-/// its cost).
-struct SideVoxels([Vec<Vector3<f64>>; 2]);
+/// array order, and the volume of one voxel: gathered once for the repeated
+/// [`floor_end`] of the head frame (on a 1-mm normalised stack of 10 M
+/// voxels the scan was most of its cost).
+struct SideVoxels {
+    sides: [Vec<Vector3<f64>>; 2],
+    voxel_mm3: f64,
+}
 
 impl SideVoxels {
     fn of(mask: &AirwayMask) -> Self {
@@ -168,43 +215,117 @@ impl SideVoxels {
                     .mm,
             );
         }
-        Self(sides)
+        Self {
+            sides,
+            voxel_mm3: g.directions.determinant().abs(),
+        }
     }
 
     /// [`floor_end`] from the gathered voxels.
     fn floor_end(&self, axes: &PlaneAxes) -> Option<Vector3<f64>> {
-        let (sup, ant) = (axes.sup, axes.ant);
+        let floor_voxels = ((FLOOR_LAYER_MM3 / self.voxel_mm3).round() as usize).max(1);
         let mut fronts = Vec::new();
         let mut heights = Vec::new();
-        for side in &self.0 {
-            let hs: Vec<(f64, f64)> = side.iter().map(|p| (sup.dot(p), ant.dot(p))).collect(); // (height, anteriority)
-            if hs.len() < 50 {
-                return None;
-            }
-            let mut a: Vec<f64> = hs.iter().map(|h| h.1).collect();
-            a.sort_unstable_by(|x, y| y.total_cmp(x)); // most anterior first
-            let front = a[(a.len() as f64 * 0.02) as usize];
-            let back = a[(a.len() as f64 * 0.98) as usize];
-            let third = front - (front - back) / 3.0;
-            let mut z: Vec<f64> = hs.iter().filter(|h| h.1 >= third).map(|h| h.0).collect();
-            z.sort_unstable_by(f64::total_cmp);
-            let floor = z[(z.len() as f64 * 0.05) as usize];
-            // The anterior end of the floor: the most anterior 1 mm bin whose lowest
-            // voxel is within 1.5 mm of the floor height (the vestibule rises in front).
-            let nbins = ((front - back).max(1.0)).ceil() as usize + 1;
-            let mut low = vec![f64::INFINITY; nbins];
-            for h in &hs {
-                if h.1 <= front && h.1 >= back {
-                    let b = ((front - h.1).floor() as usize).min(nbins - 1);
-                    low[b] = low[b].min(h.0);
-                }
-            }
-            let b = low.iter().position(|&l| l <= floor + 1.5).unwrap_or(0);
-            fronts.push(front - b as f64 - 0.5);
-            heights.push(floor);
+        for side in &self.sides {
+            let (a, h) = side_floor_end(side, axes, floor_voxels)?;
+            fronts.push(a);
+            heights.push(h);
         }
         let front = 0.5 * (fronts[0] + fronts[1]);
         let height = 0.5 * (heights[0] + heights[1]);
         Some(axes.at(front, height, 0.0))
     }
+}
+
+/// The volume (mm³) of the lowest voxels of a 1 mm bin whose mean height is
+/// the bin's floor height: on a 0.6 × 0.6 × 1.5 mm grid 30 voxels. One
+/// voxel's height is quantised by the 1.5 mm slices and moved by 0.75 mm by
+/// resampling; the mean over a floor layer is not (on the 27 real cases, 0.8
+/// mm isotropic resampling moved AMS by up to 1.0 mm with it, 1.7 mm without).
+const FLOOR_LAYER_MM3: f64 = 16.0;
+/// The part of a side's front-to-back extent, as fractions from its front,
+/// in which the top of the nasal floor (the ridge before the step down into
+/// the vestibule) is looked for: behind the nostril edge, in front of the
+/// middle of the cavity.
+const RIDGE_WINDOW: [f64; 2] = [0.1, 0.45];
+/// How far below the ridge (mm) the floor counts as the vestibule (the real
+/// steps drop 5–9 mm, the phantom's 6 mm).
+const VESTIBULE_DROP_MM: f64 = 2.0;
+/// Width (mm) of the soft count of the bins below ridge − drop.
+const SOFT_MM: f64 = 2.0;
+
+/// One side's anterior end of the nasal floor, as (anteriority, height) in
+/// the plane's axes.
+/// * The floor profile: per 1 mm bin of anteriority (from the side's
+///   2nd-percentile front), the mean height of its lowest voxels
+///   ([`FLOOR_LAYER_MM3`]).
+/// * The ridge: the highest point in [`RIDGE_WINDOW`] of the profile
+///   smoothed by a 3-bin running mean; AMS gets its height.
+/// * The vestibule's length: how many bins in front of the ridge lie more
+///   than [`VESTIBULE_DROP_MM`] below it, each counted softly (fully at
+///   1 mm further down, not at all at 1 mm less), so the point moves
+///   continuously with the profile rather than jumping between noisy
+///   crossings. AMS lies that far behind the front; without a step it is at
+///   the front.
+fn side_floor_end(
+    side: &[Vector3<f64>],
+    axes: &PlaneAxes,
+    floor_voxels: usize,
+) -> Option<(f64, f64)> {
+    if side.len() < 50 {
+        return None;
+    }
+    let (sup, ant) = (axes.sup, axes.ant);
+    let ha: Vec<(f64, f64)> = side.iter().map(|p| (sup.dot(p), ant.dot(p))).collect();
+    let mut a: Vec<f64> = ha.iter().map(|h| h.1).collect();
+    a.sort_unstable_by(|x, y| y.total_cmp(x)); // most anterior first
+    let front = a[(a.len() as f64 * 0.02) as usize];
+    let back = a[(a.len() as f64 * 0.98) as usize];
+    let len = (front - back).max(1.0);
+    let nbins = len.ceil() as usize + 1;
+    let mut per_bin: Vec<Vec<f64>> = vec![Vec::new(); nbins];
+    for &(h, x) in &ha {
+        if x <= front && x >= back {
+            let b = ((front - x).floor() as usize).min(nbins - 1);
+            per_bin[b].push(h);
+        }
+    }
+    let low: Vec<f64> = per_bin
+        .into_iter()
+        .map(|mut v| {
+            if v.is_empty() {
+                return f64::NAN;
+            }
+            let k = floor_voxels.min(v.len());
+            v.select_nth_unstable_by(k - 1, f64::total_cmp);
+            v[..k].iter().sum::<f64>() / k as f64
+        })
+        .collect();
+    let smooth: Vec<f64> = (0..nbins)
+        .map(|b| {
+            let near: Vec<f64> = (b.saturating_sub(1)..(b + 2).min(nbins))
+                .map(|c| low[c])
+                .filter(|h| h.is_finite())
+                .collect();
+            near.iter().sum::<f64>() / near.len() as f64
+        })
+        .collect();
+    let (w0, w1) = (
+        (RIDGE_WINDOW[0] * len) as usize,
+        ((RIDGE_WINDOW[1] * len) as usize).min(nbins - 1),
+    );
+    let (ridge_bin, ridge) = (w0..=w1)
+        .filter(|&b| smooth[b].is_finite())
+        .map(|b| (b, smooth[b]))
+        .fold(None, |best: Option<(usize, f64)>, (b, h)| match best {
+            Some((_, bh)) if bh >= h => best,
+            _ => Some((b, h)),
+        })?;
+    let level = ridge - VESTIBULE_DROP_MM;
+    let depth: f64 = low[..ridge_bin]
+        .iter()
+        .filter(|h| h.is_finite())
+        .map(|h| ((level - h) / SOFT_MM + 0.5).clamp(0.0, 1.0))
+        .sum();
+    Some((front - depth, ridge))
 }

@@ -6,11 +6,11 @@
 //! of the nasal floor on the midline. On the mid-sagittal plane the CT is
 //! sampled on a 0.5 mm (a, h) lattice, each pixel the largest HU over lateral
 //! offsets −1.5…1.5 mm (the spine is a few mm wide and the septum may bend),
-//! bone = HU ≥ [`BONE_HU`]. The air mask's floor end ([`super::ams`], the
-//! label surrogate) fixes the search window: heights from 8 mm below to 2 mm
+//! bone = HU ≥ [`BONE_HU`]. The front end of the air floor's trough under
+//! the vestibule ([`ams::trough_front`]) fixes the search window: heights from 8 mm below to 2 mm
 //! above it (below lie the incisor roots), anteriority from 15 mm behind
 //! to 15 mm in front of it. Within the window the bone component
-//! (8-connected) that reaches 5 mm or more behind the floor end — the palate under
+//! (8-connected) that reaches 5 mm or more behind the anchor — the palate under
 //! the nasal floor — is taken, and AMS is its most anterior pixel (the top
 //! of that most anterior column: the spine's upper edge, at the floor level).
 
@@ -272,7 +272,7 @@ pub fn from_ct_with(
                 geometry: mask.classes.geometry,
             },
         };
-        anchors.push(ams::floor_end(&cavities, &axes));
+        anchors.push(ams::trough_front(&cavities, &axes));
         if ams_from == CtAms::Floor {
             let inside = without_front_sight(ct, mask, &cavities);
             let scanner = ams::floor_end(&inside, &axes);
@@ -282,7 +282,7 @@ pub fn from_ct_with(
             };
         }
     }
-    anchors.push(ams::floor_end(&sided, &axes));
+    anchors.push(ams::trough_front(&sided, &axes));
     let anchors: Vec<Vector3<f64>> = anchors.into_iter().flatten().collect();
     if anchors.is_empty() {
         return Err(AlignError::Missing("anterior nasal floor"));

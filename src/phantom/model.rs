@@ -30,8 +30,9 @@
 //! * **superior meatus** (t ∈ [0.45, 0.9]) and, with 4 conchae, **supreme
 //!   meatus** (t ∈ [0.55, 0.88]): short branches of the upper septal strip;
 //! * the **nasal valve**: all radii × `valve_factor` around t = 0.12;
-//! * anterior (vestibule, t ∈ [−0.2, 0]): the floor rises by 20° anteriorly,
-//!   so AMS is the anterior end of the flat nasal floor on the septum plane;
+//! * anterior (vestibule, t ∈ [−0.2, 0]): the floor steps down 6 mm at 65°
+//!   anteriorly and is then level to the nostrils, so AMS is the anterior
+//!   end of the nasal floor (the top of the step) on the septum plane;
 //! * posterior (t ∈ [0.85, 1]): the conchae end, the tubes fatten into one
 //!   blob per side; every asymmetric effect fades out before t = 0.95, so the
 //!   section at the choana is mirror-symmetric (its centroid is on x = 0);
@@ -535,8 +536,13 @@ const H_MIDDLE_MM: f64 = 21.0;
 pub const NASOPHARYNX_MM: f64 = 32.0;
 /// Length of the vestibule in front of AMS at L = 60 mm.
 pub const VESTIBULE_MM: f64 = 12.0;
-/// Slope of the vestibule floor (rising anteriorly), degrees.
-const VESTIBULE_FLOOR_DEG: f64 = 20.0;
+/// The step down from the nasal floor into the vestibule: its slope
+/// (descending anteriorly, degrees) and its drop at L = 60 mm; in front of it
+/// the vestibule floor is level to the nostrils. The real label floors look
+/// like this in the head frame (`examples/floor_profile.rs`: a trough under
+/// the vestibule 5–9 mm below the nasal floor, reached over a few mm).
+const VESTIBULE_STEP_DEG: f64 = 65.0;
+const VESTIBULE_DROP_MM: f64 = 6.0;
 
 /// Profiles along t = y / L (knots (t, mm) at L = 60 mm), tuned against the
 /// coronal slices of NasalSeg P001 (see `examples/contact_sheet.rs`).
@@ -650,7 +656,8 @@ impl Model {
     pub fn floor_z(&self, y: f64) -> f64 {
         let l = self.length();
         if y < 0.0 {
-            -y * VESTIBULE_FLOOR_DEG.to_radians().tan()
+            let tan = VESTIBULE_STEP_DEG.to_radians().tan();
+            -(-y * tan).min(VESTIBULE_DROP_MM * l / 60.0)
         } else {
             -self.choana_height_mm * y.min(l) / l
         }

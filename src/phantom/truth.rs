@@ -3,9 +3,9 @@
 //! *Per-passage CSA calculation*).
 //!
 //! * **AMS** — the anterior end of the nasal floor on the septum plane: the
-//!   model's floor is flat from y = 0 to the choana and rises 20° anteriorly
-//!   in the vestibule; AMS is the kink, at x = 0 between the two cavity
-//!   floors: aligned (0, 0, 0).
+//!   model's floor is straight from y = 0 to the choana and steps down 6 mm
+//!   (65°) anteriorly into the vestibule; AMS is the top of the step, at x = 0
+//!   between the two cavity floors: aligned (0, 0, 0).
 //! * **Choana** — the centroid of the cavity/nasopharynx interface. The label
 //!   changes from 3/4 to 5 at the plane y = L and the nasopharynx covers the
 //!   last cavity section, so the interface is that section; its centroid
