@@ -55,7 +55,14 @@ fn csa_of_the_27_real_cases_has_the_real_shape_and_the_average_is_in_the_band() 
                 .map(|((_, y), v)| (*y, *v))
                 .collect()
         };
-        let (yp, peak) = a(0, 12)
+        let curve: Vec<String> = a(-40, 60)
+            .iter()
+            .map(|(y, v)| format!("{y}:{v:.0}"))
+            .collect();
+        eprintln!("{side} average total CSA (y: mm²): {}", curve.join(" "));
+        // The vestibule lies in front of AMS (the top of the step down into
+        // it): the peak at y = −4 on the right (session 10).
+        let (yp, peak) = a(-20, 12)
             .into_iter()
             .fold((0, 0.0), |b, p| if p.1 > b.1 { p } else { b });
         let notch = a(yp, 25).iter().map(|p| p.1).fold(f64::INFINITY, f64::min);

@@ -3,13 +3,20 @@
 //! passage, a side with a main branch point has all three passages, and the
 //! main branch point is found where the middle meatus exists (posterior
 //! turbinate region) and not in the vestibule / valve region, where the
-//! airway is mostly a single slit. Measured: at 35 ≤ y < 60 mm 96 / 98 /
-//! 100 % of the sides have a branch point; in front of y = 15 mm 11.4 / 0 /
-//! 0 % (P001's right valve region is a wide blob whose skeleton forks into
-//! its corners, which the rules cannot tell from a meatus). The full table
+//! airway is mostly a single slit. The vestibule and valve region is y < 5
+//! mm: since session 10 AMS is the top of the floor's step down into the
+//! vestibule, 2–16 mm behind the earlier trough-front AMS (8 of the 9 CT
+//! cases 7–16 mm), so the region once at y < 15 mm now lies further forward. Measured:
+//! at 35 ≤ y < 60 mm 90 / 96 / 100 % (P001 / P044 / P127) of the sides have a branch point; at
+//! y < 5 mm 9.4 / 1.9 / 2.2 % (P001's right valve region is a wide blob
+//! whose skeleton forks into its corners, which the rules cannot tell from
+//! a meatus). The full table
 //! over the 27 cases is printed by `examples/passages_real.rs`.
 
 mod common;
+
+/// The vestibule and valve region: y < 5 mm of the normalised frame.
+const FRONT_MM: f64 = 5.0;
 
 use rayon::prelude::*;
 use rhinomorph::align::{Alignment, landmarks};
@@ -18,7 +25,7 @@ use rhinomorph::prep::mask::{self, MaskParams};
 use rhinomorph::skeleton::{Passage, Side, SkeletonParams, label_stack};
 use rhinomorph::slice::{self, SliceParams};
 
-/// (sides in slices with y < 15, of them with a branch point,
+/// (sides in slices with y < 5, of them with a branch point,
 ///  sides in slices with 35 ≤ y < 60, of them with a branch point)
 fn fractions(id: &str) -> Option<[usize; 4]> {
     let p = common::shared(&format!("data/nasalseg/labels/{id}_seg.nrrd"))?;
@@ -48,7 +55,7 @@ fn fractions(id: &str) -> Option<[usize; 4]> {
                     );
                 }
             }
-            let k = if y < 15.0 {
+            let k = if y < FRONT_MM {
                 0
             } else if (35.0..60.0).contains(&y) {
                 2
@@ -73,7 +80,7 @@ fn branch_points_where_the_middle_meatus_is() {
         let front = c[1] as f64 / c[0] as f64;
         let back = c[3] as f64 / c[2] as f64;
         eprintln!(
-            "{id}: branch point in {:.1} % of {} sides at y < 15 mm, {:.1} % of {} at 35 ≤ y < 60 mm",
+            "{id}: branch point in {:.1} % of {} sides at y < {FRONT_MM} mm, {:.1} % of {} at 35 ≤ y < 60 mm",
             100.0 * front,
             c[0],
             100.0 * back,
@@ -82,8 +89,7 @@ fn branch_points_where_the_middle_meatus_is() {
         checks.push((id, front, back));
     }
     for (id, front, back) in checks {
-        // P001 measured 15.8 % (6 of 38 sides) with the head-frame AMS,
-        // which moved AMS (session 5).
+        // P001 measured 9.4 % (5 of 53 sides) with the step-top AMS.
         assert!(front <= 0.2, "{id}: {front}");
         assert!(back >= 0.85, "{id}: {back}");
     }

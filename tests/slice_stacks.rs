@@ -30,9 +30,9 @@ fn slice_areas_integrate_to_the_aligned_volume() {
         let lm = landmarks::from_label_mask(&m).unwrap();
         let a = Alignment::from_landmarks(&lm, 60.0).unwrap();
         let stack = slice::slice(&m, &a, &SliceParams::default()).unwrap();
-        // With the head-frame AMS (session 5) P087's nasopharynx reaches
-        // past the default grid by 123 voxels (0 before); allowed up to
-        // 0.5 % of the airway.
+        // Allowed up to 0.5 % of the airway outside the default grid:
+        // measured 0 except P016 (353 voxels laterally, 0.35 %) with the
+        // step-top AMS and the z range −76…54 mm (session 10).
         let airway = m.count();
         eprintln!(
             "{id}: {} of {airway} airway voxels outside the slice grid",

@@ -6,10 +6,14 @@
 //! of the nasal floor on the midline. On the mid-sagittal plane the CT is
 //! sampled on a 0.5 mm (a, h) lattice, each pixel the largest HU over lateral
 //! offsets −1.5…1.5 mm (the spine is a few mm wide and the septum may bend),
-//! bone = HU ≥ [`BONE_HU`]. The front end of the air floor's trough under
-//! the vestibule ([`ams::trough_front`]) fixes the search window: heights from 8 mm below to 2 mm
-//! above it (below lie the incisor roots), anteriority from 15 mm behind
-//! to 15 mm in front of it. Within the window the bone component
+//! bone = HU ≥ [`BONE_HU`]. An anchor on the air floor fixes the search
+//! window: heights from 8 mm below to 8 mm above it (below lie the incisor
+//! roots), anteriority from 15 mm behind to 15 mm in front of it. The
+//! anchors, tried in turn until one finds bone: the label surrogate
+//! ([`ams::floor_end_head_frame`], the top of the step down into the
+//! vestibule) of the tracked cavities, then the front of the trough under
+//! the vestibule ([`ams::trough_front`]) of the tracked cavities and of
+//! the air split by the plane. Within the window the bone component
 //! (8-connected) that reaches 5 mm or more behind the anchor — the palate under
 //! the nasal floor — is taken, and AMS is its most anterior pixel (the top
 //! of that most anterior column: the spine's upper edge, at the floor level).
@@ -131,7 +135,7 @@ fn hu_at(ct: &Volume<f32>, p: &Vector3<f64>) -> f64 {
 /// AMS from bone near the floor end `(a0, h0)` of the plane `axes`.
 pub fn ams_from_bone(ct: &Volume<f32>, axes: &PlaneAxes, a0: f64, h0: f64) -> Option<Vector3<f64>> {
     let step = 0.5;
-    let (na, nh) = (61usize, 21usize); // a0 − 15 … a0 + 15, h0 − 8 … h0 + 2
+    let (na, nh) = (61usize, 33usize); // a0 − 15 … a0 + 15, h0 − 8 … h0 + 8
     let a_of = |ia: usize| a0 - 15.0 + ia as f64 * step;
     let h_of = |ih: usize| h0 - 8.0 + ih as f64 * step;
     let mut bone = vec![false; na * nh];
@@ -272,6 +276,7 @@ pub fn from_ct_with(
                 geometry: mask.classes.geometry,
             },
         };
+        anchors.push(ams::floor_end_head_frame(&cavities, &axes, &ch));
         anchors.push(ams::trough_front(&cavities, &axes));
         if ams_from == CtAms::Floor {
             let inside = without_front_sight(ct, mask, &cavities);

@@ -39,7 +39,9 @@ pub enum SliceError {
 
 /// Parameters of the slicing (the paper does not give them; these are ours).
 /// The default grid covers the airway of all 27 NasalSeg cases in the
-/// normalised frame (x −21.6…21.7, z −61.6…44.3 mm measured) with a margin.
+/// normalised frame (measured with the step-top AMS of [`crate::align::ams`]:
+/// z −73.9…51.4 mm, x −25.5…28.4 mm, the x extremes 353 voxels of P016's
+/// and 3 of two others') with a margin in z.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SliceParams {
@@ -68,7 +70,7 @@ impl Default for SliceParams {
             spacing_mm: 1.0,
             pixel_mm: 0.25,
             x_range_mm: [-25.0, 25.0],
-            z_range_mm: [-64.0, 48.0],
+            z_range_mm: [-76.0, 54.0],
             min_island_mm3: 20.0,
         }
     }
