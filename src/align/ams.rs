@@ -9,7 +9,7 @@
 //! point in the front half (behind the nostril edge); the vestibule is the
 //! part in front of the ridge more than 2 mm below it, its length counted
 //! softly; AMS lies that far behind the side's front, at the ridge's height.
-//! Both sides are averaged and put on the plane ([`side_floor_end`]).
+//! Both sides are averaged and put on the plane (`side_floor_end`).
 //!
 //! **Head frame** ([`floor_end_head_frame`], used by the label path): "up"
 //! and "anterior" measured along scanner +z and its in-plane normal make the
@@ -25,10 +25,10 @@
 //! (`tests/align_landmarks.rs`): resampled to 0.8 mm isotropic AMS moves by
 //! at most 1.0 mm. In the head frame the real label floors rise from the
 //! choana to a ridge and drop 5–9 mm into a trough under the vestibule
-//! (`examples/floor_profile.rs`); on 6 of the 9 cases with a CT the bone AMS
-//! of the CT lies within 2.5 mm (along `a`) of this point, 1–5 mm below it
-//! (the earlier rule, the front end of the trough, lay 6–18 mm in front of
-//! the bone).
+//! (`examples/floor_profile.rs`); on 5 of the 9 cases with a CT the bone AMS
+//! of the CT lies within 3 mm (along `a`) of this point (6 within 4 mm, the
+//! others 6–10 mm), mostly 4–7 mm below it (the earlier rule, the front end
+//! of the trough, [`trough_front`], lay 6–18 mm in front of the bone).
 
 use crate::prep::{AirwayClass, AirwayMask};
 use nalgebra::Vector3;
