@@ -158,37 +158,23 @@ pub fn floor_end(mask: &AirwayMask, axes: &PlaneAxes) -> Option<Vector3<f64>> {
 /// bone search ([`super::ct`]), whose window was measured around it (the
 /// bone AMS lies 6–18 mm behind it on the 9 NasalSeg CTs).
 pub fn trough_front(mask: &AirwayMask, axes: &PlaneAxes) -> Option<Vector3<f64>> {
-    let (sup, ant) = (axes.sup, axes.ant);
-    let mut fronts = Vec::new();
-    let mut heights = Vec::new();
-    for side in &SideVoxels::of(mask).sides {
-        let hs: Vec<(f64, f64)> = side.iter().map(|p| (sup.dot(p), ant.dot(p))).collect();
-        if hs.len() < 50 {
-            return None;
-        }
-        let mut a: Vec<f64> = hs.iter().map(|h| h.1).collect();
-        a.sort_unstable_by(|x, y| y.total_cmp(x)); // most anterior first
-        let front = a[(a.len() as f64 * 0.02) as usize];
-        let back = a[(a.len() as f64 * 0.98) as usize];
-        let third = front - (front - back) / 3.0;
-        let mut z: Vec<f64> = hs.iter().filter(|h| h.1 >= third).map(|h| h.0).collect();
+    SideVoxels::of(mask).on_plane(axes, |side| {
+        let third = side.front - (side.front - side.back) / 3.0;
+        let mut z: Vec<f64> = side
+            .ha
+            .iter()
+            .filter(|h| h.1 >= third)
+            .map(|h| h.0)
+            .collect();
         z.sort_unstable_by(f64::total_cmp);
         let floor = z[(z.len() as f64 * 0.05) as usize];
-        let nbins = ((front - back).max(1.0)).ceil() as usize + 1;
-        let mut low = vec![f64::INFINITY; nbins];
-        for h in &hs {
-            if h.1 <= front && h.1 >= back {
-                let b = ((front - h.1).floor() as usize).min(nbins - 1);
-                low[b] = low[b].min(h.0);
-            }
-        }
-        let b = low.iter().position(|&l| l <= floor + 1.5).unwrap_or(0);
-        fronts.push(front - b as f64 - 0.5);
-        heights.push(floor);
-    }
-    let front = 0.5 * (fronts[0] + fronts[1]);
-    let height = 0.5 * (heights[0] + heights[1]);
-    Some(axes.at(front, height, 0.0))
+        let b = side
+            .bins()
+            .iter()
+            .position(|v| v.iter().fold(f64::INFINITY, |m, &h| m.min(h)) <= floor + 1.5)
+            .unwrap_or(0);
+        Some((side.front - b as f64 - 0.5, floor))
+    })
 }
 
 /// The LPS positions (mm) of the right and left cavity voxels of a mask, in
@@ -224,16 +210,62 @@ impl SideVoxels {
     /// [`floor_end`] from the gathered voxels.
     fn floor_end(&self, axes: &PlaneAxes) -> Option<Vector3<f64>> {
         let floor_voxels = ((FLOOR_LAYER_MM3 / self.voxel_mm3).round() as usize).max(1);
-        let mut fronts = Vec::new();
-        let mut heights = Vec::new();
+        self.on_plane(axes, |side| side_floor_end(side, floor_voxels))
+    }
+
+    /// A per-side point (anteriority, height) in the plane's axes, averaged
+    /// over the two sides and put on the plane; `None` when a side has
+    /// fewer than 50 voxels or `rule` finds nothing.
+    fn on_plane(
+        &self,
+        axes: &PlaneAxes,
+        rule: impl Fn(&SideProfile) -> Option<(f64, f64)>,
+    ) -> Option<Vector3<f64>> {
+        let mut sum = (0.0, 0.0);
         for side in &self.sides {
-            let (a, h) = side_floor_end(side, axes, floor_voxels)?;
-            fronts.push(a);
-            heights.push(h);
+            let (a, h) = rule(&SideProfile::of(side, axes)?)?;
+            sum = (sum.0 + a, sum.1 + h);
         }
-        let front = 0.5 * (fronts[0] + fronts[1]);
-        let height = 0.5 * (heights[0] + heights[1]);
-        Some(axes.at(front, height, 0.0))
+        Some(axes.at(0.5 * sum.0, 0.5 * sum.1, 0.0))
+    }
+}
+
+/// One side's voxels in the plane's axes: (height, anteriority) each, and
+/// the side's front and back (2nd and 98th percentiles of anteriority).
+struct SideProfile {
+    ha: Vec<(f64, f64)>,
+    front: f64,
+    back: f64,
+}
+
+impl SideProfile {
+    fn of(side: &[Vector3<f64>], axes: &PlaneAxes) -> Option<Self> {
+        if side.len() < 50 {
+            return None;
+        }
+        let ha: Vec<(f64, f64)> = side
+            .iter()
+            .map(|p| (axes.sup.dot(p), axes.ant.dot(p)))
+            .collect();
+        let mut a: Vec<f64> = ha.iter().map(|h| h.1).collect();
+        a.sort_unstable_by(|x, y| y.total_cmp(x)); // most anterior first
+        let front = a[(a.len() as f64 * 0.02) as usize];
+        let back = a[(a.len() as f64 * 0.98) as usize];
+        Some(Self { ha, front, back })
+    }
+
+    /// The heights of the voxels between front and back per 1 mm bin of
+    /// anteriority, bin 0 at the front.
+    fn bins(&self) -> Vec<Vec<f64>> {
+        let nbins = (self.front - self.back).max(1.0).ceil() as usize + 1;
+        let mut per_bin = vec![Vec::new(); nbins];
+        for &(h, x) in &self.ha {
+            if x <= self.front && x >= self.back {
+                let b = ((self.front - x).floor() as usize).min(nbins - 1);
+                per_bin[b].push(h);
+            }
+        }
+        per_bin
     }
 }
 
@@ -267,29 +299,10 @@ const SOFT_MM: f64 = 2.0;
 ///   continuously with the profile rather than jumping between noisy
 ///   crossings. AMS lies that far behind the front; without a step it is at
 ///   the front.
-fn side_floor_end(
-    side: &[Vector3<f64>],
-    axes: &PlaneAxes,
-    floor_voxels: usize,
-) -> Option<(f64, f64)> {
-    if side.len() < 50 {
-        return None;
-    }
-    let (sup, ant) = (axes.sup, axes.ant);
-    let ha: Vec<(f64, f64)> = side.iter().map(|p| (sup.dot(p), ant.dot(p))).collect();
-    let mut a: Vec<f64> = ha.iter().map(|h| h.1).collect();
-    a.sort_unstable_by(|x, y| y.total_cmp(x)); // most anterior first
-    let front = a[(a.len() as f64 * 0.02) as usize];
-    let back = a[(a.len() as f64 * 0.98) as usize];
-    let len = (front - back).max(1.0);
-    let nbins = len.ceil() as usize + 1;
-    let mut per_bin: Vec<Vec<f64>> = vec![Vec::new(); nbins];
-    for &(h, x) in &ha {
-        if x <= front && x >= back {
-            let b = ((front - x).floor() as usize).min(nbins - 1);
-            per_bin[b].push(h);
-        }
-    }
+fn side_floor_end(side: &SideProfile, floor_voxels: usize) -> Option<(f64, f64)> {
+    let len = (side.front - side.back).max(1.0);
+    let per_bin = side.bins();
+    let nbins = per_bin.len();
     let low: Vec<f64> = per_bin
         .into_iter()
         .map(|mut v| {
@@ -327,5 +340,5 @@ fn side_floor_end(
         .filter(|h| h.is_finite())
         .map(|h| ((level - h) / SOFT_MM + 0.5).clamp(0.0, 1.0))
         .sum();
-    Some((front - depth, ridge))
+    Some((side.front - depth, ridge))
 }
