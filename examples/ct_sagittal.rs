@@ -50,6 +50,14 @@ fn main() -> anyhow::Result<()> {
             marks.push((b, Rgb([255, 0, 255])));
         }
     }
+    let dropped = ct::drop_sinuses(&m, &p)?.0;
+    let study = ct::from_ct_with(&img, &dropped, ct::CtAms::Floor)?;
+    marks.push((Vector3::from(study.ams), Rgb([255, 128, 0])));
+    marks.push((Vector3::from(study.choana), Rgb([255, 128, 0])));
+    println!(
+        "study CT AMS {:?} choana {:?}; label AMS {:?}",
+        study.ams, study.choana, ll.ams
+    );
     let a_c = axes.ant.dot(&Vector3::from(ll.ams));
     let h_c = axes.sup.dot(&Vector3::from(ll.ams));
     let step = 0.25;

@@ -69,6 +69,7 @@ fn main() -> anyhow::Result<()> {
         "case   dAMS  [dx dy dz]            dCh   [dx dy dz]          AC_ct AC_lab  px_lab  px_ct  Dice  Dice_labLM"
     );
     let (mut sd, mut sdl) = (0.0, 0.0);
+    let mut hist = [[[0usize; 12]; 20]; 2];
     for id in &ids {
         let f = io::read_volume(
             root.join(format!("ct/{id}_img.nrrd")),
@@ -91,7 +92,35 @@ fn main() -> anyhow::Result<()> {
         if drop {
             m = ct::drop_sinuses(&m, &p)?.0;
         }
-        let cl = ct::from_ct_with(&img, &m, ams_from)?;
+        if let Some(neck) = env_f("NECK2") {
+            let mut p2 = p.clone();
+            p2.sinus_neck_mm = neck;
+            p2.sinus_min_core_mm3 = env_f("CORE2").unwrap_or(50.0);
+            p2.sinus_growth_mm = env_f("GROW2").unwrap_or(0.5);
+            let before = m.count();
+            let r;
+            (m, r) = ct::drop_sinuses(&m, &p2)?;
+            let lost = ndarray::Zip::from(&m.classes.data)
+                .and(&labels.data)
+                .fold(0usize, |n, &v, &l| {
+                    n + usize::from(v == 0 && (3..=5).contains(&l))
+                });
+            let lab_in_before = lost; // printed with the removal
+            eprintln!(
+                "{id}: second pass {} chambers, {} of {} voxels removed; label 3-5 voxels off the mask now {}",
+                r.chambers,
+                before - m.count(),
+                before,
+                lab_in_before
+            );
+        }
+        let mut cl = ct::from_ct_with(&img, &m, ams_from)?;
+        match std::env::var("ORACLE").as_deref() {
+            Ok("ams") => cl.ams = ll.ams,
+            Ok("choana") => cl.choana = ll.choana,
+            Ok("plane") => cl.midsagittal = ll.midsagittal,
+            _ => {}
+        }
         let pl = &cl.midsagittal;
         if tracked_only {
             if let Some(t) = air::plane_and_choana(&m)?.3 {
@@ -126,9 +155,41 @@ fn main() -> anyhow::Result<()> {
             dice,
             dice_l
         );
+        if std::env::var("HIST").is_ok() {
+            let lab: std::collections::HashSet<_> = keys(&s_lab).into_iter().collect();
+            for (k, set) in [(0usize, keys(&s_lab)), (1usize, keys(&s_ct_l))] {
+                for (ix, y, iz) in set {
+                    if k == 1 && lab.contains(&(ix, y, iz)) {
+                        continue;
+                    }
+                    if !(0..=60).contains(&y) {
+                        continue;
+                    }
+                    let x = s_lab.origin_mm[0] + ix as f64 * s_lab.pixel_mm;
+                    let z = s_lab.origin_mm[2] + iz as f64 * s_lab.pixel_mm;
+                    let (bx, bz) = ((x.abs() / 2.0) as usize, ((z + 20.0) / 4.0).floor());
+                    if bz < 0.0 || bz >= 20.0 || bx >= 12 {
+                        continue;
+                    }
+                    hist[k][bz as usize][bx] += 1;
+                }
+            }
+        }
         for (v, s) in votes.iter_mut().zip([&s_ct, &s_lab, &s_ct_l]) {
             for k in keys(s) {
                 *v.entry(k).or_default() += 1;
+            }
+        }
+    }
+    if std::env::var("HIST").is_ok() {
+        for (k, name) in [(0, "label pixels"), (1, "CT-only pixels (label landmarks)")] {
+            println!("{name} (k), y 0..60, rows z (mm, bin start), columns |x| 0,2,..22 mm");
+            for bz in (0..20).rev() {
+                let row: Vec<String> = hist[k][bz]
+                    .iter()
+                    .map(|c| format!("{:5}", c / 1000))
+                    .collect();
+                println!("  z {:4}: {}", bz as i64 * 4 - 20, row.join(""));
             }
         }
     }
@@ -156,5 +217,77 @@ fn main() -> anyhow::Result<()> {
         med[2].len(),
         dice(&med[2], &med[1]),
     );
+    if let Ok(png) = std::env::var("PNG") {
+        projection_png(&med[0], &med[1], &png)?;
+        projection_png(&med[2], &med[1], &png.replace(".png", "_lablm.png"))?;
+        coronal_png(&med[2], &med[1], &png.replace(".png", "_cor.png"))?;
+    }
+    Ok(())
+}
+
+/// Sagittal projection (summed over x) of two pixel sets: red = only in `a`
+/// (CT), green = only in `b` (labels), blue = in both; anterior left, up up,
+/// one column per 1 mm slice widened to 4 px (0.25 mm pixels).
+fn projection_png(
+    a: &std::collections::HashSet<(usize, i64, usize)>,
+    b: &std::collections::HashSet<(usize, i64, usize)>,
+    path: &str,
+) -> anyhow::Result<()> {
+    let all: Vec<_> = a.union(b).collect();
+    let (y0, y1) = all
+        .iter()
+        .fold((i64::MAX, i64::MIN), |(l, h), k| (l.min(k.1), h.max(k.1)));
+    let z1 = all.iter().map(|k| k.2).max().unwrap_or(0);
+    let (w, h) = (((y1 - y0 + 1) * 4) as usize, z1 + 1);
+    let mut cnt = vec![[0u32; 3]; w * h];
+    for k in &all {
+        let c = match (a.contains(k), b.contains(k)) {
+            (true, false) => 0,
+            (false, true) => 1,
+            _ => 2,
+        };
+        let col = ((k.1 - y0) * 4) as usize;
+        for dx in 0..4 {
+            cnt[(h - 1 - k.2) * w + col + dx][c] += 1;
+        }
+    }
+    let img = image::RgbImage::from_fn(w as u32, h as u32, |x, y| {
+        let c = cnt[y as usize * w + x as usize];
+        image::Rgb(c.map(|v| (v * 6).min(255) as u8))
+    });
+    img.save(path)?;
+    println!("wrote {path} (y {y0}..{y1} mm, left = anterior)");
+    Ok(())
+}
+
+/// Coronal sections y = 0, 10, …, 50 mm of two pixel sets side by side
+/// (colours as [`projection_png`]).
+fn coronal_png(
+    a: &std::collections::HashSet<(usize, i64, usize)>,
+    b: &std::collections::HashSet<(usize, i64, usize)>,
+    path: &str,
+) -> anyhow::Result<()> {
+    let all: Vec<_> = a.union(b).collect();
+    let x1 = all.iter().map(|k| k.0).max().unwrap_or(0) + 1;
+    let z1 = all.iter().map(|k| k.2).max().unwrap_or(0) + 1;
+    let ys: Vec<i64> = (0..6).map(|i| i * 10).collect();
+    let mut img = image::RgbImage::new((x1 * ys.len()) as u32, z1 as u32);
+    for k in &all {
+        let Some(col) = ys.iter().position(|y| *y == k.1) else {
+            continue;
+        };
+        let c = match (a.contains(k), b.contains(k)) {
+            (true, false) => [255, 0, 0],
+            (false, true) => [0, 255, 0],
+            _ => [0, 0, 255],
+        };
+        img.put_pixel(
+            (col * x1 + k.0) as u32,
+            (z1 - 1 - k.2) as u32,
+            image::Rgb(c),
+        );
+    }
+    img.save(path)?;
+    println!("wrote {path} (y = 0, 10, .. 50 mm)");
     Ok(())
 }

@@ -80,6 +80,21 @@ impl Geometry {
         )
     }
 
+    /// The array axis whose step is most nearly along the LPS direction
+    /// `dir`, and the sign of that step along it (+1: the index grows
+    /// towards `dir`).
+    pub fn axis_along(&self, dir: Vector3<f64>) -> (usize, f64) {
+        let mut best = (0, 0.0, 1.0);
+        for k in 0..3 {
+            let c = self.directions.column(k);
+            let along = c.dot(&dir) / (c.norm() * dir.norm());
+            if along.abs() > best.1 {
+                best = (k, along.abs(), along.signum());
+            }
+        }
+        (best.0, best.2)
+    }
+
     /// World position (LPS mm) of a continuous voxel index.
     pub fn index_to_world(&self, index: Vector3<f64>) -> LpsPoint {
         LpsPoint::from_vector(self.origin + self.directions * index)

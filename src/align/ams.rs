@@ -119,8 +119,18 @@ pub fn floor_end_head_frame(
     axes: &PlaneAxes,
     choana: &Vector3<f64>,
 ) -> Option<Vector3<f64>> {
+    floor_end_head_frame_with(mask, axes, choana, &StepRule::LABELS)
+}
+
+/// [`floor_end_head_frame`] with the ridge looked for as `rule` says.
+pub fn floor_end_head_frame_with(
+    mask: &AirwayMask,
+    axes: &PlaneAxes,
+    choana: &Vector3<f64>,
+    rule: &StepRule,
+) -> Option<Vector3<f64>> {
     let sides = SideVoxels::of(mask);
-    let mut ams = sides.floor_end(axes)?;
+    let mut ams = sides.floor_end(axes, rule)?;
     for _ in 0..HEAD_FRAME_ITERATIONS {
         let v = ams - choana;
         let ant = (v - axes.normal * axes.normal.dot(&v)).try_normalize(1e-9)?;
@@ -134,7 +144,7 @@ pub fn floor_end_head_frame(
             sup,
             ant,
         };
-        let next = sides.floor_end(&head)?;
+        let next = sides.floor_end(&head, rule)?;
         let moved = (next - ams).norm();
         ams = next;
         if moved < HEAD_FRAME_TOLERANCE_MM {
@@ -146,7 +156,16 @@ pub fn floor_end_head_frame(
 
 /// The AMS surrogate (see the module docs), LPS mm; `None` when a side is empty.
 pub fn floor_end(mask: &AirwayMask, axes: &PlaneAxes) -> Option<Vector3<f64>> {
-    SideVoxels::of(mask).floor_end(axes)
+    floor_end_with(mask, axes, &StepRule::LABELS)
+}
+
+/// [`floor_end`] with the ridge looked for as `rule` says.
+pub fn floor_end_with(
+    mask: &AirwayMask,
+    axes: &PlaneAxes,
+    rule: &StepRule,
+) -> Option<Vector3<f64>> {
+    SideVoxels::of(mask).floor_end(axes, rule)
 }
 
 /// The anterior end of the trough's floor under the vestibule, LPS mm
@@ -208,9 +227,9 @@ impl SideVoxels {
     }
 
     /// [`floor_end`] from the gathered voxels.
-    fn floor_end(&self, axes: &PlaneAxes) -> Option<Vector3<f64>> {
+    fn floor_end(&self, axes: &PlaneAxes, rule: &StepRule) -> Option<Vector3<f64>> {
         let floor_voxels = ((FLOOR_LAYER_MM3 / self.voxel_mm3).round() as usize).max(1);
-        self.on_plane(axes, |side| side_floor_end(side, floor_voxels))
+        self.on_plane(axes, |side| side_floor_end(side, floor_voxels, rule))
     }
 
     /// A per-side point (anteriority, height) in the plane's axes, averaged
@@ -275,11 +294,33 @@ impl SideProfile {
 /// resampling; the mean over a floor layer is not (on the 27 real cases, 0.8
 /// mm isotropic resampling moved AMS by up to 1.0 mm with it, 1.7 mm without).
 const FLOOR_LAYER_MM3: f64 = 16.0;
-/// The part of a side's front-to-back extent, as fractions from its front,
-/// in which the top of the nasal floor (the ridge before the step down into
-/// the vestibule) is looked for: behind the nostril edge, in front of the
-/// middle of the cavity.
-const RIDGE_WINDOW: [f64; 2] = [0.1, 0.45];
+/// Where the step rule looks for the ridge (the top of the nasal floor before
+/// the step down into the vestibule): the part of a side's front-to-back
+/// extent, as fractions from its front.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepRule {
+    /// [from, to] fractions of the extent from the front.
+    pub ridge_window: [f64; 2],
+}
+
+impl StepRule {
+    /// Label masks: behind the nostril edge, in front of the middle of the
+    /// cavity (10–45 %).
+    pub const LABELS: Self = Self {
+        ridge_window: [0.1, 0.45],
+    };
+    /// CT air masks (`ams = "floor"`, [`super::ct`]): 10–25 %. Where the
+    /// inferior meatus is shut by mucosa the CT's air floor rises 8–25 mm
+    /// above the palate bone while the labels follow the mucosa 1–5 mm above
+    /// it (NasalSeg P001, P044, P059, P092, `examples/ct_floor_debug.rs`);
+    /// those stretches begin 4–17 mm behind the label AMS, within 45 % of
+    /// the extent, and the highest of them became the ridge (CT AMS 6–23 mm
+    /// from the label AMS on 5 of the 9 CT cases). With 25 % it is 0.6–7.1
+    /// mm from it (`examples/ct_vs_labels.rs`, head frame as for the labels).
+    pub const CT: Self = Self {
+        ridge_window: [0.1, 0.25],
+    };
+}
 /// How far below the ridge (mm) the floor counts as the vestibule (the real
 /// steps drop 5–9 mm, the phantom's 6 mm).
 const VESTIBULE_DROP_MM: f64 = 2.0;
@@ -291,7 +332,7 @@ const SOFT_MM: f64 = 2.0;
 /// * The floor profile: per 1 mm bin of anteriority (from the side's
 ///   2nd-percentile front), the mean height of its lowest voxels
 ///   ([`FLOOR_LAYER_MM3`]).
-/// * The ridge: the highest point in [`RIDGE_WINDOW`] of the profile
+/// * The ridge: the highest point in the rule's `ridge_window` ([`StepRule`]) of the profile
 ///   smoothed by a 3-bin running mean; AMS gets its height.
 /// * The vestibule's length: how many bins in front of the ridge lie more
 ///   than [`VESTIBULE_DROP_MM`] below it, each counted softly (fully at
@@ -299,7 +340,7 @@ const SOFT_MM: f64 = 2.0;
 ///   continuously with the profile rather than jumping between noisy
 ///   crossings. AMS lies that far behind the front; without a step it is at
 ///   the front.
-fn side_floor_end(side: &SideProfile, floor_voxels: usize) -> Option<(f64, f64)> {
+fn side_floor_end(side: &SideProfile, floor_voxels: usize, rule: &StepRule) -> Option<(f64, f64)> {
     let len = (side.front - side.back).max(1.0);
     let per_bin = side.bins();
     let nbins = per_bin.len();
@@ -324,8 +365,8 @@ fn side_floor_end(side: &SideProfile, floor_voxels: usize) -> Option<(f64, f64)>
         })
         .collect();
     let (w0, w1) = (
-        (RIDGE_WINDOW[0] * len) as usize,
-        ((RIDGE_WINDOW[1] * len) as usize).min(nbins - 1),
+        (rule.ridge_window[0] * len) as usize,
+        ((rule.ridge_window[1] * len) as usize).min(nbins - 1),
     );
     let (ridge_bin, ridge) = (w0..=w1)
         .filter(|&b| smooth[b].is_finite())

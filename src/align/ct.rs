@@ -225,9 +225,11 @@ pub enum CtAms {
 }
 
 /// The `drop_sinuses` option: the CT air mask without the air chambers
-/// behind narrow necks ([`crate::prep::mask::drop_chambers`]), the room kept
-/// being the one nearest the choana of the undropped mask
-/// ([`air::plane_and_choana`]: the nasopharynx).
+/// behind narrow necks ([`crate::prep::mask::drop_chambers`]: the maxillary
+/// and sphenoid sinuses), the room kept being the one nearest the choana of
+/// the undropped mask ([`air::plane_and_choana`]: the nasopharynx), and then
+/// without the ethmoid cells ([`crate::prep::islands`]; skipped when no
+/// septum plane is found).
 pub fn drop_sinuses(
     mask: &AirwayMask,
     params: &crate::prep::MaskParams,
@@ -249,7 +251,22 @@ pub fn drop_sinuses(
             s / n.max(1.0)
         }
     };
-    crate::prep::mask::drop_chambers(mask, choana, params)
+    let (m, mut report) = crate::prep::mask::drop_chambers(mask, choana, params)?;
+    // Then the ethmoid cells, sides told apart by the septum plane of what is left.
+    match air::plane(&m) {
+        Ok((point, normal)) => {
+            let (m, n) = crate::prep::islands::drop_islands_above(
+                &m,
+                point,
+                normal,
+                crate::prep::islands::ISLAND_RISE_MM,
+            );
+            report.island_voxels = n;
+            report.kept_voxels -= n;
+            Ok((m, report))
+        }
+        Err(_) => Ok((m, report)),
+    }
 }
 
 /// [`from_ct`] with the AMS taken as `ams` says.
@@ -280,8 +297,12 @@ pub fn from_ct_with(
         anchors.push(ams::trough_front(&cavities, &axes));
         if ams_from == CtAms::Floor {
             let inside = without_front_sight(ct, mask, &cavities);
-            let scanner = ams::floor_end(&inside, &axes);
-            head_frame = match (ams::floor_end_head_frame(&inside, &axes, &ch), scanner) {
+            let rule = ams::StepRule::CT;
+            let scanner = ams::floor_end_with(&inside, &axes, &rule);
+            head_frame = match (
+                ams::floor_end_head_frame_with(&inside, &axes, &ch, &rule),
+                scanner,
+            ) {
                 (Some(h), Some(s)) if (h - s).norm() > HEAD_FRAME_MAX_MOVE_MM => Some(s),
                 (h, _) => h,
             };

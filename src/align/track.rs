@@ -52,7 +52,7 @@ const GAP_PLANES: usize = 5;
 const REACQUIRE_MM: f64 = 5.0;
 
 /// Height above the sides' floor within which the choanae must join them (mm).
-const JOIN_BAND_MM: f64 = 12.0;
+const JOIN_BAND_MM: f64 = 9.0;
 
 /// Height of the choanae above the floor (mm; adult choanae are about 25 mm high).
 const CHOANA_HEIGHT_MM: f64 = 25.0;
@@ -69,15 +69,7 @@ pub struct Tracked {
 /// The array axis whose step is most nearly along LPS y, and the sign of
 /// that step's y (+1: the index grows posteriorly).
 pub(crate) fn ap_axis(g: &Geometry) -> (usize, f64) {
-    let mut best = (0, 0.0, 1.0);
-    for k in 0..3 {
-        let c = g.directions.column(k);
-        let share = c.y.abs() / c.norm();
-        if share > best.1 {
-            best = (k, share, c.y.signum());
-        }
-    }
-    (best.0, best.2)
+    g.axis_along(nalgebra::Vector3::y())
 }
 
 /// 4-connected components of a 2-D boolean plane: labels (0 = none) and sizes.

@@ -436,6 +436,9 @@ pub struct ChamberReport {
     /// The largest piece (voxels) that fell off with the chambers: air
     /// neither removed nor kept (the chambers' corners, cells behind them).
     pub largest_severed_voxels: usize,
+    /// Voxels of ethmoid cells dropped after the chambers
+    /// ([`super::islands`], by [`crate::align::ct::drop_sinuses`]; 0 here).
+    pub island_voxels: usize,
 }
 
 /// Drops the air chambers that hang off the nasal airway behind a narrow
@@ -502,6 +505,7 @@ pub fn drop_chambers(
                 kept_voxels: before_voxels,
                 removed_voxels: 0,
                 largest_severed_voxels: 0,
+                island_voxels: 0,
             },
         ));
     }
@@ -553,6 +557,7 @@ pub fn drop_chambers(
             kept_voxels,
             removed_voxels,
             largest_severed_voxels,
+            island_voxels: 0,
         },
     ))
 }

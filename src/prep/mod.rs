@@ -5,6 +5,7 @@
 
 pub mod components;
 pub mod edt;
+pub mod islands;
 pub mod mask;
 pub mod morph;
 pub mod score;

@@ -1,0 +1,146 @@
+//! Ethmoid cells: the air rooms above the nasal cavity that open into it
+//! only through ostia lying in other coronal planes.
+//!
+//! The ethmoid labyrinth is a stack of small cells (a few mm, walled by thin
+//! bone) above the middle meatus and beside the olfactory cleft; they join
+//! the meatus through ostia of 1–2 mm, too small and too many for the
+//! 6 mm-ball rule of [`super::mask::drop_chambers`]. In one coronal plane a
+//! cell is an island of air of its own, above the plane's cavities, while
+//! the nasal cavity of each side is mostly one piece. So per coronal plane
+//! (the array axis nearest LPS y) the air is split into 8-connected pieces;
+//! each side's largest piece (by its voxels on that side of the mid-sagittal
+//! plane) is the cavity, and every other piece whose centroid lies more than
+//! [`ISLAND_RISE_MM`] above the higher of the two cavities' centroids is
+//! dropped. The cavities' own pieces split off by a pinched meatus lie
+//! beside or below them and stay.
+//!
+//! Measured on the 9 NasalSeg CT cases (native grid, CT mask after
+//! `drop_chambers`, Dice with labels 3+4+5): 2.4–4.9 mL dropped per case, of
+//! it 0.0–0.7 mL labelled (P044 the most); Dice 0.68–0.88 → 0.70–0.90
+//! (+0.02–0.05 on every case). On the label maps themselves the rule would
+//! drop 0.07–1.0 % of the airway; a rise of 2 or 10 mm instead of 5 changes
+//! the Dice by ≤ 0.006.
+
+use super::components::{self, Connectivity};
+use super::mask::AirwayMask;
+use nalgebra::Vector3;
+use ndarray::{Axis, Zip};
+
+/// How far (mm) above the higher cavity's centroid an island's centroid
+/// must lie to be dropped.
+pub const ISLAND_RISE_MM: f64 = 5.0;
+
+/// `mask` without the islands of air above the cavities in each coronal
+/// plane (module docs), sides told apart by the plane through `point` with
+/// normal `normal` (LPS mm); also the number of voxels dropped.
+pub fn drop_islands_above(
+    mask: &AirwayMask,
+    point: Vector3<f64>,
+    normal: Vector3<f64>,
+    rise_mm: f64,
+) -> (AirwayMask, usize) {
+    let g = mask.classes.geometry;
+    let (ax, _) = g.axis_along(Vector3::y());
+    let mut data = mask.classes.data.clone();
+    let mut dropped = 0usize;
+    for t in 0..data.len_of(Axis(ax)) {
+        let layer = data.index_axis(Axis(ax), t);
+        if layer.iter().all(|v| *v == 0) {
+            continue;
+        }
+        // One layer thick: 26-connectivity is 8-connectivity in the plane.
+        let slab = layer.mapv(|v| v != 0).insert_axis(Axis(ax));
+        let c = components::label(&slab, Connectivity::TwentySix);
+        let n = c.sizes.len();
+        let mut per_side = vec![[0usize; 2]; n];
+        let mut height_sum = vec![0.0; n];
+        for (idx, &l) in c.labels.indexed_iter() {
+            if l == 0 {
+                continue;
+            }
+            let mut full = [idx.0, idx.1, idx.2];
+            full[ax] = t;
+            let p = g
+                .index_to_world(Vector3::new(full[0] as f64, full[1] as f64, full[2] as f64))
+                .mm;
+            let k = l as usize - 1;
+            per_side[k][usize::from(normal.dot(&(p - point)) >= 0.0)] += 1;
+            height_sum[k] += p.z;
+        }
+        let centroid = |k: usize| height_sum[k] / c.sizes[k] as f64;
+        let mains: Vec<usize> = (0..2)
+            .filter_map(|s| {
+                (0..n)
+                    .filter(|&k| per_side[k][s] > 0)
+                    .max_by_key(|&k| (per_side[k][s], std::cmp::Reverse(k)))
+            })
+            .collect();
+        let top = mains
+            .iter()
+            .map(|&k| centroid(k))
+            .fold(f64::NEG_INFINITY, f64::max);
+        let drop: Vec<bool> = (0..n)
+            .map(|k| !mains.contains(&k) && centroid(k) > top + rise_mm)
+            .collect();
+        if !drop.iter().any(|d| *d) {
+            continue;
+        }
+        let labels = c.labels.index_axis(Axis(ax), 0);
+        Zip::from(data.index_axis_mut(Axis(ax), t))
+            .and(&labels)
+            .for_each(|v, &l| {
+                if l != 0 && drop[l as usize - 1] {
+                    *v = 0;
+                    dropped += 1;
+                }
+            });
+    }
+    (
+        AirwayMask {
+            classes: crate::volume::Volume { data, geometry: g },
+        },
+        dropped,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::prep::AirwayClass;
+    use crate::volume::{Geometry, Volume};
+    use ndarray::{Array3, s};
+
+    /// Two cavities (x 2–5 and 9–12, z 0–14) and, in coronal planes y 3–6,
+    /// a cell above the right one (z 18–21, its own island) and a piece of
+    /// the right meatus split off beside it (x 0–1, z 2–6): the cell goes,
+    /// the meatus piece and the cavities stay.
+    #[test]
+    fn an_island_above_the_cavities_is_dropped_and_a_piece_beside_them_kept() {
+        let mut air = Array3::from_elem((14, 10, 24), false);
+        air.slice_mut(s![2..6, .., 0..15]).fill(true);
+        air.slice_mut(s![9..13, .., 0..15]).fill(true);
+        air.slice_mut(s![3..6, 3..7, 18..22]).fill(true); // cell
+        air.slice_mut(s![0..1, 3..7, 2..7]).fill(true); // meatus piece
+        let g = Geometry::from_spacing([1.0; 3], [0.0; 3]).unwrap();
+        let m = AirwayMask {
+            classes: Volume {
+                data: air.mapv(|a| if a { AirwayClass::Air as u8 } else { 0 }),
+                geometry: g,
+            },
+        };
+        let (d, n) = drop_islands_above(
+            &m,
+            Vector3::new(7.5, 0.0, 0.0),
+            Vector3::x(),
+            ISLAND_RISE_MM,
+        );
+        assert_eq!(n, 3 * 4 * 4);
+        let k = d.classes.data;
+        assert!(k.slice(s![3..6, 3..7, 18..22]).iter().all(|v| *v == 0));
+        assert!(k.slice(s![0..1, 3..7, 2..7]).iter().all(|v| *v != 0));
+        assert_eq!(
+            k.iter().filter(|v| **v != 0).count(),
+            air.iter().filter(|v| **v).count() - 48
+        );
+    }
+}
