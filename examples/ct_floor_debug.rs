@@ -8,6 +8,8 @@
 //! HU) below the floor at 4 and 6 mm either side of the plane; and the gap
 //! between floor and bone (labels: 1–5 mm behind AMS; CT: 8–25 mm where
 //! the inferior meatus is shut by mucosa).
+// Bins index six parallel profiles at once.
+#![allow(clippy::needless_range_loop)]
 use nalgebra::Vector3;
 use rhinomorph::align::{air, ams::PlaneAxes, ct, landmarks};
 use rhinomorph::io::{self, ReadLimits};

@@ -168,7 +168,7 @@ fn main() -> anyhow::Result<()> {
                     let x = s_lab.origin_mm[0] + ix as f64 * s_lab.pixel_mm;
                     let z = s_lab.origin_mm[2] + iz as f64 * s_lab.pixel_mm;
                     let (bx, bz) = ((x.abs() / 2.0) as usize, ((z + 20.0) / 4.0).floor());
-                    if bz < 0.0 || bz >= 20.0 || bx >= 12 {
+                    if !(0.0..20.0).contains(&bz) || bx >= 12 {
                         continue;
                     }
                     hist[k][bz as usize][bx] += 1;

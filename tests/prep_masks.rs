@@ -59,13 +59,29 @@ fn ct_outside_air_is_removed_and_the_cavity_kept_on_all_nine_cases() {
     );
 }
 
+/// Dice of an airway mask with labels 3+4+5 on the native grid.
+fn dice_with_airway_labels(m: &mask::AirwayMask, labels: &Volume<i32>) -> f64 {
+    let (mut both, mut nm, mut nl) = (0usize, 0usize, 0usize);
+    for (&v, &l) in m.classes.data.iter().zip(labels.data.iter()) {
+        let (a, b) = (v != 0, (3..=5).contains(&l));
+        both += usize::from(a && b);
+        nm += usize::from(a);
+        nl += usize::from(b);
+    }
+    2.0 * both as f64 / (nm + nl) as f64
+}
+
 /// `drop_sinuses` (issue 5's option, issue 12's CT study): per case the
 /// share of label 3+4 air kept, of label 1+2 air removed, and the extra air
-/// left (mm³; labels 1/2 and unlabelled air > 2 mm from labels 3–5).
-/// Measured (session 7): without the option kept 99.3–100 %, removed 0 %
-/// (76 % on P074), extra 19.7–77.2 mL (median 50.4); with it kept
-/// 98.8–99.9 %, removed 92.8–100 % (median 99.9 %), extra 3.6–30.0 mL
-/// (median 9.5).
+/// left (mm³; labels 1/2 and unlabelled air > 2 mm from labels 3–5), and the
+/// Dice with labels 3–5 before and after the ethmoid islands
+/// ([`rhinomorph::prep::islands`]). Measured (session 7, chambers only):
+/// without the option kept 99.3–100 %, removed 0 % (76 % on P074), extra
+/// 19.7–77.2 mL (median 50.4); with it kept 98.8–99.9 %, removed 92.8–100 %
+/// (median 99.9 %), extra 3.6–30.0 mL (median 9.5). Session 11, with the
+/// islands: kept 93.8 % (P044, whose label 3+4 voxels are air at −400 HU
+/// for only 73 %) and 97.7–99.9 % on the others (median 98.9 %), extra
+/// 1.6–26.5 mL (median 5.1); the islands raise the Dice on every case.
 #[test]
 fn ct_drop_sinuses_removes_the_maxillary_sinuses_and_keeps_the_cavity() {
     let Some(root) = common::shared("data/nasalseg") else {
@@ -82,22 +98,32 @@ fn ct_drop_sinuses_removes_the_maxillary_sinuses_and_keeps_the_cavity() {
             let (ct, labels) = common::nasalseg_ct_case(&root, id);
             let (m, _) = mask::from_ct(&ct, &params).unwrap();
             let before = score_sinus_case(&ct, &labels, &m, &params);
-            let (d, _) = rhinomorph::align::ct::drop_sinuses(&m, &params).unwrap();
+            let (d, r) = rhinomorph::align::ct::drop_sinuses(&m, &params).unwrap();
             let s = score_sinus_case(&ct, &labels, &d, &params);
+            // The chambers alone, for the islands' share.
+            let seed = rhinomorph::align::air::plane_and_choana(&m).unwrap().2;
+            let (chambers, _) = mask::drop_chambers(&m, seed, &params).unwrap();
+            let (d0, d1) = (
+                dice_with_airway_labels(&chambers, &labels),
+                dice_with_airway_labels(&d, &labels),
+            );
             eprintln!(
-                "{id}: kept {:.2} % (before {:.2} %), sinus removed {:.2} % (before {:.2} %), extra {:.0} mm³ (before {:.0} mm³)",
+                "{id}: kept {:.2} % (before {:.2} %), sinus removed {:.2} % (before {:.2} %), extra {:.0} mm³ (before {:.0} mm³); islands {:.2} mL, Dice {d0:.3} -> {d1:.3}",
                 100.0 * s.kept,
                 100.0 * before.kept,
                 100.0 * s.removed_sinus,
                 100.0 * before.removed_sinus,
                 s.extra_mm3,
-                before.extra_mm3
+                before.extra_mm3,
+                r.island_voxels as f64 * ct.geometry.voxel_volume().0 / 1000.0,
             );
+            assert!(r.island_voxels > 0, "{id}: no island dropped");
+            assert!(d1 > d0 + 0.01, "{id}: islands Dice {d0:.3} -> {d1:.3}");
             (id.to_string(), s.kept, s.removed_sinus, s.extra_mm3, before.extra_mm3)
         })
         .collect();
     for (id, k, r, e, e0) in &scores {
-        assert!(*k >= 0.98, "{id}: kept {k}");
+        assert!(*k >= 0.93, "{id}: kept {k}");
         assert!(*r >= 0.90, "{id}: sinus removed {r}");
         assert!(*e <= 0.6 * e0, "{id}: extra {e} mm³ of {e0}");
     }
@@ -109,8 +135,8 @@ fn ct_drop_sinuses_removes_the_maxillary_sinuses_and_keeps_the_cavity() {
         100.0 * kept,
         100.0 * removed
     );
-    assert!(kept >= 0.99 && removed >= 0.99, "{kept} {removed}");
-    assert!(extra <= 12_000.0, "median extra {extra} mm³");
+    assert!(kept >= 0.985 && removed >= 0.99, "{kept} {removed}");
+    assert!(extra <= 8_000.0, "median extra {extra} mm³");
 }
 
 #[test]
@@ -206,5 +232,7 @@ fn mask_command_drops_the_sinuses_when_asked() {
         ml[0], ml[1]
     );
     let dropped = ml[0] - ml[1];
-    assert!((9.0..11.5).contains(&dropped), "dropped {dropped} mL");
+    // Session 7 (chambers only): 9–11.5 mL; session 11 with the ethmoid
+    // islands: 14.47 mL.
+    assert!((13.5..15.5).contains(&dropped), "dropped {dropped} mL");
 }

@@ -19,7 +19,16 @@
 //! ethmoid cells, small sphenoid sinuses and (P074) the oral cavity joined
 //! behind the soft palate; the CT choana lies 1.2–4.7 mm anterior of the
 //! label choana, so the CT AMS–choana is 1–4 mm short on 8 of 9 cases.
-//! Two full runs (164 s in release on this machine, session 8), so ignored by default:
+//! Session 10's step-top AMS put the CT AMS 20–23 mm off on P059 and P092
+//! (the ridge found on air floors raised by a shut inferior meatus): Dice
+//! 0.524. Session 11: the CT ridge window 10–25 % (`ams::StepRule::CT`),
+//! the ethmoid cells dropped with the sinuses (`prep::islands`), the
+//! choanae joined within 9 mm of the floor (CT AMS 0.9–6.3 mm and choana
+//! 0.1–5.3 mm from the label ones): Dice 0.700 with the window alone, 0.768
+//! with the islands, 0.780 with the choana rule; the proxy of
+//! `examples/ct_vs_labels.rs` is 0.784 (0.855 with the label landmarks).
+//! Two full runs (164 s in release on this machine, session 8; 200 s in
+//! session 11), so ignored by default:
 //! `cargo test --release --test run_ct -- --ignored --nocapture`.
 
 mod common;

@@ -315,8 +315,12 @@ impl StepRule {
     /// it (NasalSeg P001, P044, P059, P092, `examples/ct_floor_debug.rs`);
     /// those stretches begin 4–17 mm behind the label AMS, within 45 % of
     /// the extent, and the highest of them became the ridge (CT AMS 6–23 mm
-    /// from the label AMS on 5 of the 9 CT cases). With 25 % it is 0.6–7.1
-    /// mm from it (`examples/ct_vs_labels.rs`, head frame as for the labels).
+    /// from the label AMS on 5 of the 9 CT cases). With 25 % (and the
+    /// ethmoid cells dropped, [`crate::prep::islands`]) it is 0.9–6.3 mm
+    /// from it, within 3 mm on 6 (`examples/ct_vs_labels.rs`, head frame as
+    /// for the labels). On the 27 label cases a 25 % window would move the
+    /// label AMS by up to 6.3 mm (P074; 35 %: ≤ 0.53 mm), so the labels
+    /// keep 45 %.
     pub const CT: Self = Self {
         ridge_window: [0.1, 0.25],
     };

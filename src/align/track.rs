@@ -51,7 +51,13 @@ const GAP_PLANES: usize = 5;
 /// In-plane reach (mm) of the search for a side lost in the anterior march.
 const REACQUIRE_MM: f64 = 5.0;
 
-/// Height above the sides' floor within which the choanae must join them (mm).
+/// Height above the sides' floor within which the choanae must join them
+/// (mm). Above the band the sides may meet through the sphenoethmoidal
+/// recess before the septum ends at the floor. With 12 mm the CT choana lay
+/// 1.3–5.4 mm in front of the label choana (the interface of labels 3/4 and
+/// 5) on the 9 NasalSeg CT cases, with 9 mm 0.1–5.3 mm (7 of 9 within 2
+/// mm), with 6 mm 0.7–5.3 mm and up to 4.1 mm behind it
+/// (`examples/ct_vs_labels.rs`, session 11).
 const JOIN_BAND_MM: f64 = 9.0;
 
 /// Height of the choanae above the floor (mm; adult choanae are about 25 mm high).

@@ -33,7 +33,12 @@
 //! the label 3+4 air stays, 92.8–100 % of the label 1+2 air goes, and the
 //! extra air falls from 20–77 mL to 3.6–30 mL (ethmoid cells and sphenoid
 //! sinuses whose core is below `sinus_min_core_mm3`, and on P074 14 mL
-//! beside the nasopharynx that shares its room).
+//! beside the nasopharynx that shares its room). The CT path's
+//! `drop_sinuses` ([`crate::align::ct::drop_sinuses`]) then drops the
+//! ethmoid cells as islands above the cavities in the coronal planes
+//! ([`super::islands`]): 2.4–5.1 mL more per case, extra air 1.6–26.5 mL
+//! (median 5.1), label 3+4 air kept 93.8 % (P044) and 97.7–99.9 %, Dice with
+//! labels 3–5 up by 0.020–0.049 on every case (`tests/prep_masks.rs`).
 
 use super::PrepError;
 use super::components::{self, Connectivity};
