@@ -48,7 +48,7 @@ use rhinomorph::skeleton::{Method, Side, SkeletonParams, slice_geometry, thin};
 use rhinomorph::slice::SliceStack;
 use rhinomorph::surface::{SurfaceParams, cubes, cut_slices, field, marching, surface_from_stack};
 use rhinomorph::template::{TemplateParams, TemplateSlice, symmetrise};
-use rhinomorph::volume::{Geometry, Volume};
+use rhinomorph::volume::Geometry;
 use serde_json::{Value, json};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -184,11 +184,7 @@ fn run(a: &Args) -> Result<Vec<Value>> {
             a.shared.join("data/nasalseg/ct/P001_img.nrrd"),
             &ReadLimits::default(),
         )?
-        .to_f64();
-        let ct = Volume {
-            data: ct.data.mapv(|v| v as f32),
-            geometry: ct.geometry,
-        };
+        .to_f32();
         let s = ct.geometry.spacing();
         let sp = [s[0].0, s[1].0, s[2].0];
         let air = ct.data.mapv(|hu| hu < -400.0);

@@ -37,11 +37,7 @@ fn main() -> anyhow::Result<()> {
             .unwrap()
             .to_string();
         let t = std::time::Instant::now();
-        let ct = io::read_volume(&ct_path, &ReadLimits::default())?.to_f64();
-        let ct = rhinomorph::volume::Volume {
-            data: ct.data.mapv(|v| v as f32),
-            geometry: ct.geometry,
-        };
+        let ct = io::read_volume(&ct_path, &ReadLimits::default())?.to_f32();
         let labels = io::read_volume(
             root.join(format!("labels/{id}_seg.nrrd")),
             &ReadLimits::default(),

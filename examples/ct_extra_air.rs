@@ -18,7 +18,6 @@ use rhinomorph::io::{self, ReadLimits};
 use rhinomorph::prep::components::{self, Connectivity};
 use rhinomorph::prep::edt::edt;
 use rhinomorph::prep::mask::{self, MaskParams};
-use rhinomorph::volume::Volume;
 use std::path::PathBuf;
 
 fn main() -> anyhow::Result<()> {
@@ -59,11 +58,7 @@ fn main() -> anyhow::Result<()> {
             root.join(format!("ct/{id}_img.nrrd")),
             &ReadLimits::default(),
         )?
-        .to_f64();
-        let ct = Volume {
-            data: ct.data.mapv(|v| v as f32),
-            geometry: ct.geometry,
-        };
+        .to_f32();
         let lab = io::read_volume(
             root.join(format!("labels/{id}_seg.nrrd")),
             &ReadLimits::default(),

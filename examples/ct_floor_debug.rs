@@ -49,15 +49,11 @@ fn profile(m: &AirwayMask, ax: &PlaneAxes, side: u8, a_lo: f64, a_hi: f64) -> Ve
 fn main() -> anyhow::Result<()> {
     let id = std::env::args().nth(1).unwrap_or("P059".into());
     let root = std::path::PathBuf::from("../shared/data/nasalseg");
-    let f = io::read_volume(
+    let img = io::read_volume(
         root.join(format!("ct/{id}_img.nrrd")),
         &ReadLimits::default(),
     )?
-    .to_f64();
-    let img = Volume {
-        data: f.data.mapv(|v| v as f32),
-        geometry: f.geometry,
-    };
+    .to_f32();
     let labels = io::read_volume(
         root.join(format!("labels/{id}_seg.nrrd")),
         &ReadLimits::default(),

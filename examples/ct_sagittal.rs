@@ -4,7 +4,6 @@ use nalgebra::Vector3;
 use rhinomorph::align::{air, ams, ct, landmarks};
 use rhinomorph::io::{self, ReadLimits};
 use rhinomorph::prep::mask::{self, MaskParams};
-use rhinomorph::volume::Volume;
 fn main() -> anyhow::Result<()> {
     let id = std::env::args().nth(1).unwrap_or("P001".into());
     let out = std::env::args()
@@ -15,15 +14,11 @@ fn main() -> anyhow::Result<()> {
         .map(|s| s.parse().unwrap())
         .unwrap_or(0.0);
     let root = std::path::PathBuf::from("../shared/data/nasalseg");
-    let f = io::read_volume(
+    let img = io::read_volume(
         root.join(format!("ct/{id}_img.nrrd")),
         &ReadLimits::default(),
     )?
-    .to_f64();
-    let img = Volume {
-        data: f.data.mapv(|v| v as f32),
-        geometry: f.geometry,
-    };
+    .to_f32();
     let labels = io::read_volume(
         root.join(format!("labels/{id}_seg.nrrd")),
         &ReadLimits::default(),

@@ -7,7 +7,6 @@ use rhinomorph::align::ct;
 use rhinomorph::io::{self, ReadLimits};
 use rhinomorph::prep::edt::edt;
 use rhinomorph::prep::mask::{self, MaskParams};
-use rhinomorph::volume::Volume;
 fn main() -> anyhow::Result<()> {
     let root = std::path::PathBuf::from("../shared/data/nasalseg");
     let mut hus: Vec<f64> = std::env::args()
@@ -21,15 +20,11 @@ fn main() -> anyhow::Result<()> {
     for id in [
         "P001", "P016", "P029", "P044", "P059", "P074", "P092", "P105", "P119",
     ] {
-        let f = io::read_volume(
+        let img = io::read_volume(
             root.join(format!("ct/{id}_img.nrrd")),
             &ReadLimits::default(),
         )?
-        .to_f64();
-        let img = Volume {
-            data: f.data.mapv(|v| v as f32),
-            geometry: f.geometry,
-        };
+        .to_f32();
         let labels = io::read_volume(
             root.join(format!("labels/{id}_seg.nrrd")),
             &ReadLimits::default(),

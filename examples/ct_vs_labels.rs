@@ -19,7 +19,6 @@ use rhinomorph::align::{Alignment, air, ct, landmarks, transform::NORMALISED_AMS
 use rhinomorph::io::{self, ReadLimits};
 use rhinomorph::prep::mask::{self, MaskParams};
 use rhinomorph::slice::{self, SliceParams, SliceStack};
-use rhinomorph::volume::Volume;
 use std::collections::HashMap;
 
 fn env_f(name: &str) -> Option<f64> {
@@ -71,15 +70,11 @@ fn main() -> anyhow::Result<()> {
     let (mut sd, mut sdl) = (0.0, 0.0);
     let mut hist = [[[0usize; 12]; 20]; 2];
     for id in &ids {
-        let f = io::read_volume(
+        let img = io::read_volume(
             root.join(format!("ct/{id}_img.nrrd")),
             &ReadLimits::default(),
         )?
-        .to_f64();
-        let img = Volume {
-            data: f.data.mapv(|v| v as f32),
-            geometry: f.geometry,
-        };
+        .to_f32();
         let labels = io::read_volume(
             root.join(format!("labels/{id}_seg.nrrd")),
             &ReadLimits::default(),

@@ -8,18 +8,13 @@ use nalgebra::Vector3;
 use rhinomorph::align::{ams::PlaneAxes, ct, landmarks};
 use rhinomorph::io::{self, ReadLimits};
 use rhinomorph::prep::mask::{self, MaskParams};
-use rhinomorph::volume::Volume;
 
 fn bone_ams(id: &str) -> anyhow::Result<Option<Vector3<f64>>> {
     let p = format!("../shared/data/nasalseg/ct/{id}_img.nrrd");
     if !std::path::Path::new(&p).exists() {
         return Ok(None);
     }
-    let f = io::read_volume(&p, &ReadLimits::default())?.to_f64();
-    let img = Volume {
-        data: f.data.mapv(|v| v as f32),
-        geometry: f.geometry,
-    };
+    let img = io::read_volume(&p, &ReadLimits::default())?.to_f32();
     let (m, _) = mask::from_ct(&img, &MaskParams::default())?;
     Ok(Some(Vector3::from(ct::from_ct(&img, &m)?.ams)))
 }

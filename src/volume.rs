@@ -387,6 +387,13 @@ macro_rules! any_raster {
                     geometry: v.geometry,
                 })
             }
+            /// A copy with samples converted to f32 (through f64: CT in HU).
+            pub fn to_f32(&self) -> $inner<f32> {
+                dispatch_scalar!($name, self, v => $inner {
+                    data: v.data.mapv(|s| s.to_f64() as f32),
+                    geometry: v.geometry,
+                })
+            }
         }
     };
 }

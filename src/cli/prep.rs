@@ -227,11 +227,7 @@ impl InputArgs {
                 })
             }
             InputKind::Ct => {
-                let f = vol.to_f64();
-                let ct = Volume {
-                    data: f.data.mapv(|v| v as f32),
-                    geometry: f.geometry,
-                };
+                let ct = vol.to_f32();
                 let (mut m, r) = mask::from_ct(&ct, &params).with_context(|| ctx(&self.input))?;
                 tracing::info!(
                     "{}: {} air voxels, {} removed as outside air, {} kept",

@@ -355,11 +355,7 @@ fn ct_mask(
     drop_sinuses: bool,
     path: &Path,
 ) -> anyhow::Result<(crate::prep::AirwayMask, crate::align::Landmarks)> {
-    let f = vol.to_f64();
-    let ct = Volume {
-        data: f.data.mapv(|v| v as f32),
-        geometry: f.geometry,
-    };
+    let ct = vol.to_f32();
     let p = MaskParams {
         hu_threshold,
         ..Default::default()

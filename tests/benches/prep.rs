@@ -8,7 +8,6 @@ use rhinomorph::prep::edt::squared_edt;
 use rhinomorph::prep::mask::{self, MaskParams};
 use rhinomorph::prep::morph::{self, BorderMode};
 use rhinomorph::slice::{self, SliceParams};
-use rhinomorph::volume::Volume;
 
 #[path = "../common/mod.rs"]
 mod common;
@@ -23,11 +22,7 @@ fn benches(c: &mut Criterion) {
     };
     let ct = io::read_volume(&ct_path, &ReadLimits::default())
         .unwrap()
-        .to_f64();
-    let ct = Volume {
-        data: ct.data.mapv(|v| v as f32),
-        geometry: ct.geometry,
-    };
+        .to_f32();
     let s = ct.geometry.spacing();
     let sp = [s[0].0, s[1].0, s[2].0];
     let air = ct.data.mapv(|hu| hu < -400.0);

@@ -90,16 +90,12 @@ pub fn nasalseg_ct_case(
     rhinomorph::volume::Volume<i32>,
 ) {
     use rhinomorph::io::{self, ReadLimits};
-    let f = io::read_volume(
+    let ct = io::read_volume(
         root.join(format!("ct/{id}_img.nrrd")),
         &ReadLimits::default(),
     )
     .unwrap()
-    .to_f64();
-    let ct = rhinomorph::volume::Volume {
-        data: f.data.mapv(|v| v as f32),
-        geometry: f.geometry,
-    };
+    .to_f32();
     let labels = io::read_volume(
         root.join(format!("labels/{id}_seg.nrrd")),
         &ReadLimits::default(),
