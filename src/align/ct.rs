@@ -269,6 +269,25 @@ pub fn drop_sinuses(
     }
 }
 
+/// The second half of the `drop_sinuses` option, once the landmarks are
+/// known: the ethmoid cells that join the meatus inside a coronal plane
+/// ([`crate::prep::islands::drop_roof_cells`], in front of `lm`'s choana,
+/// sides by its mid-sagittal plane); also the voxels dropped. The landmarks
+/// are found before it: on P074 and P016 the cut roof moved the tracked
+/// choana 33 mm and the AMS 10 mm.
+pub fn drop_roof_cells(mask: &AirwayMask, lm: &Landmarks) -> (AirwayMask, usize) {
+    let pl = &lm.midsagittal;
+    let normal = Vector3::from(pl.normal).normalize();
+    crate::prep::islands::drop_roof_cells(
+        mask,
+        Vector3::from(pl.point),
+        normal,
+        Vector3::from(lm.choana),
+        crate::prep::islands::ROOF_RISE_MM,
+        crate::prep::islands::ROOF_LATERAL_MM,
+    )
+}
+
 /// [`from_ct`] with the AMS taken as `ams` says.
 pub fn from_ct_with(
     ct: &Volume<f32>,

@@ -94,10 +94,11 @@ pub fn summary(o: &AverageOutcome, lambda: f64) -> String {
         .collect();
     let mean = dist.iter().sum::<f64>() / dist.len().max(1) as f64;
     format!(
-        "average: {} subjects ({} failed), template = symmetric medoid {}, {} slices; \
+        "average: {} subjects ({} failed), template = symmetric {} {}, {} slices; \
          λ = {lambda}: {} registrations, {} converged, mean template→target distance {:.3} mm; {} warnings",
         o.prepared.len(),
         o.failed.len(),
+        o.template_rule,
         o.template_subject,
         o.template.len(),
         regs.len(),

@@ -68,6 +68,10 @@ pub struct Loaded {
     pub mask: AirwayMask,
     /// The CT in HU (CT input only).
     pub ct: Option<Volume<f32>>,
+    /// Landmarks found before the mask's last step (CT with
+    /// `--drop-sinuses`: [`crate::align::ct::drop_roof_cells`] needs them),
+    /// reused by [`InputArgs::landmarks`] so that they match a study's.
+    pub landmarks: Option<Landmarks>,
 }
 
 impl InputArgs {
@@ -108,6 +112,9 @@ impl InputArgs {
     /// plane computed when the file has none), else automatic; checked
     /// (inside the volume, AMS anterior of the choana, ≥ 20 mm apart).
     fn landmarks(&self, loaded: &Loaded) -> anyhow::Result<Landmarks> {
+        if let Some(lm) = &loaded.landmarks {
+            return Ok(lm.clone());
+        }
         let name = self.input.display().to_string();
         let auto_plane =
             || -> anyhow::Result<Plane> { Ok(self.auto_landmarks(loaded)?.midsagittal) };
@@ -180,6 +187,7 @@ impl InputArgs {
                 },
             },
             ct: None,
+            landmarks: None,
         })
     }
 
@@ -224,6 +232,7 @@ impl InputArgs {
                 Ok(Loaded {
                     mask: mask::from_labels(&labels, &params).with_context(|| ctx(&self.input))?,
                     ct: None,
+                    landmarks: None,
                 })
             }
             InputKind::Ct => {
@@ -248,10 +257,22 @@ impl InputArgs {
                     );
                     m = d;
                 }
-                Ok(Loaded {
+                let mut loaded = Loaded {
                     mask: m,
                     ct: Some(ct),
-                })
+                    landmarks: None,
+                };
+                if self.drop_sinuses {
+                    let lm = self.landmarks(&loaded)?;
+                    let (m, n) = crate::align::ct::drop_roof_cells(&loaded.mask, &lm);
+                    tracing::info!(
+                        "{}: {n} voxels of ethmoid cells under the roof dropped",
+                        ctx(&self.input)
+                    );
+                    loaded.mask = m;
+                    loaded.landmarks = Some(lm);
+                }
+                Ok(loaded)
             }
             InputKind::Mesh => unreachable!("handled above"),
         }

@@ -89,6 +89,8 @@ pub struct AverageOutcome {
     pub failed: Vec<Failed>,
     /// Id of the template's subject (the medoid).
     pub template_subject: String,
+    /// How it was picked: "medoid", or "chosen" (`[template] subject`).
+    pub template_rule: &'static str,
     /// The final template.
     pub template: Vec<TemplateSlice>,
     /// The registrations at the study's λ (final template).
@@ -330,7 +332,16 @@ pub fn run_staged(
     }
     let mut clock = PhaseClock::start();
     let pts: Vec<_> = targets.iter().map(|t| &t.points).collect();
-    let (m, _) = medoid(&pts, study.template.missing_slice_penalty_mm)?;
+    let m = match &study.template.subject {
+        None => medoid(&pts, study.template.missing_slice_penalty_mm)?.0,
+        Some(id) => prepared.iter().position(|p| &p.id == id).with_context(|| {
+            format!(
+                "[template] subject = {id:?} is not among the {} subjects that completed the per-subject stages ({})",
+                prepared.len(),
+                prepared.iter().map(|p| p.id.as_str()).collect::<Vec<_>>().join(", ")
+            )
+        })?,
+    };
     clock.lap("medoid");
     let template_subject = prepared[m].id.clone();
     let medoid_stack = read_stack(&prepared[m].stack_path)?;
@@ -475,6 +486,11 @@ pub fn run_staged(
         prepared,
         failed,
         template_subject,
+        template_rule: if study.template.subject.is_some() {
+            "chosen"
+        } else {
+            "medoid"
+        },
         template,
         main,
         coverage,
@@ -614,8 +630,8 @@ fn write_outputs(
             stack: &tmpl,
             step: 5,
             title: format!(
-                "Template (symmetric medoid {}), every 5th cross-section",
-                o.template_subject
+                "Template (symmetric {} {}), every 5th cross-section",
+                o.template_rule, o.template_subject
             ),
             columns: 8,
         },

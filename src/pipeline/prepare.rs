@@ -285,6 +285,15 @@ pub fn prepare_with(
         Some(f) => user_landmarks(f, id, &m, &lm)?,
         None => lm,
     };
+    let (m, lm) = match input {
+        Input::Ct {
+            drop_sinuses: true, ..
+        } => {
+            let m = crate::align::ct::drop_roof_cells(&m, &lm).0;
+            (m, lm)
+        }
+        _ => (m, lm),
+    };
     let a = Alignment::from_landmarks(&lm, crate::align::transform::NORMALISED_AMS_CHOANA_MM)
         .with_context(|| path.display().to_string())?;
     let mut stack =

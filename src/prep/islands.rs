@@ -103,6 +103,84 @@ pub fn drop_islands_above(
     )
 }
 
+/// How far (mm) above a coronal plane's air centroid the roof rule starts.
+pub const ROOF_RISE_MM: f64 = 8.0;
+
+/// How far (mm) from the mid-sagittal plane air under the roof must lie to
+/// be dropped by the roof rule.
+pub const ROOF_LATERAL_MM: f64 = 6.0;
+
+/// `mask` without the ethmoid cells that join the meatus inside a coronal
+/// plane, which [`drop_islands_above`] cannot see; also the number of
+/// voxels dropped.
+///
+/// Near the roof the nasal cavity is the olfactory cleft, a slit beside the
+/// septum; the air beside it, high and lateral, is the ethmoid labyrinth.
+/// So in each coronal plane, in front of `choana` (LPS y; behind it the
+/// nasopharynx is wide and kept), air more than `rise_mm` above the plane's
+/// air centroid and more than `lateral_mm` from the plane through `point`
+/// with unit `normal` is dropped.
+///
+/// Measured on the 9 NasalSeg CT cases (native grid, after
+/// `drop_islands_above`, Dice with labels 3+4+5, the rule prototyped in
+/// Python): mean Dice 0.817 → 0.834 with 8 mm and 6 mm (best of rises 4–14
+/// and widths 3–8 mm); applied behind the choana too, it cut the
+/// nasopharynx (mean 0.818).
+pub fn drop_roof_cells(
+    mask: &AirwayMask,
+    point: Vector3<f64>,
+    normal: Vector3<f64>,
+    choana: Vector3<f64>,
+    rise_mm: f64,
+    lateral_mm: f64,
+) -> (AirwayMask, usize) {
+    let g = mask.classes.geometry;
+    let (ax, _) = g.axis_along(Vector3::y());
+    let mut data = mask.classes.data.clone();
+    let mut dropped = 0usize;
+    for t in 0..data.len_of(Axis(ax)) {
+        let mut layer = data.index_axis_mut(Axis(ax), t);
+        let world = |(a, b): (usize, usize)| {
+            let f = match ax {
+                0 => [t, a, b],
+                1 => [a, t, b],
+                _ => [a, b, t],
+            };
+            g.index_to_world(Vector3::new(f[0] as f64, f[1] as f64, f[2] as f64))
+                .mm
+        };
+        let (mut sum_z, mut n) = (0.0, 0usize);
+        for (idx, &v) in layer.indexed_iter() {
+            if v != 0 {
+                let p = world(idx);
+                if p.y < choana.y {
+                    sum_z += p.z;
+                    n += 1;
+                }
+            }
+        }
+        if n == 0 {
+            continue;
+        }
+        let roof = sum_z / n as f64 + rise_mm;
+        for (idx, v) in layer.indexed_iter_mut() {
+            if *v != 0 {
+                let p = world(idx);
+                if p.y < choana.y && p.z > roof && normal.dot(&(p - point)).abs() > lateral_mm {
+                    *v = 0;
+                    dropped += 1;
+                }
+            }
+        }
+    }
+    (
+        AirwayMask {
+            classes: crate::volume::Volume { data, geometry: g },
+        },
+        dropped,
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

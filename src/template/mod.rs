@@ -70,6 +70,11 @@ pub struct TemplateParams {
     pub missing_slice_penalty_mm: f64,
     /// Control points of one side closer than this are merged.
     pub merge_mm: f64,
+    /// The template's subject, by id, instead of the medoid: two studies of
+    /// the same subjects (say CT and labels) then share one template, so
+    /// their averages differ only by what the pipelines see.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub subject: Option<String>,
 }
 
 impl Default for TemplateParams {
@@ -80,6 +85,7 @@ impl Default for TemplateParams {
             mirror_side: Side::Right,
             missing_slice_penalty_mm: 5.0,
             merge_mm: 0.5,
+            subject: None,
         }
     }
 }
@@ -115,6 +121,9 @@ impl TemplateParams {
         }
         if !(self.merge_mm.is_finite() && self.merge_mm >= 0.0) {
             return bad("merge_mm", format!("{} must be ≥ 0", self.merge_mm));
+        }
+        if self.subject.as_deref().is_some_and(|s| s.trim().is_empty()) {
+            return bad("subject", "must name a subject id, not be empty".into());
         }
         Ok(())
     }
