@@ -269,6 +269,14 @@ impl InputArgs {
                         "{}: {n} voxels of ethmoid cells under the roof dropped",
                         ctx(&self.input)
                     );
+                    let ct = loaded.ct.as_ref().expect("a CT input keeps its volume");
+                    let (m, n) = crate::prep::slits::grow_into_slits(
+                        &m,
+                        ct,
+                        &crate::prep::slits::SlitParams::default(),
+                        crate::prep::slits::unsided,
+                    );
+                    tracing::info!("{}: {n} voxels of thin slits added", ctx(&self.input));
                     loaded.mask = m;
                     loaded.landmarks = Some(lm);
                 }

@@ -290,6 +290,19 @@ pub fn prepare_with(
             drop_sinuses: true, ..
         } => {
             let m = crate::align::ct::drop_roof_cells(&m, &lm).0;
+            let ct = vol.to_f32();
+            let (m, _) = crate::prep::slits::grow_into_slits(
+                &m,
+                &ct,
+                &crate::prep::slits::SlitParams::default(),
+                crate::prep::slits::unsided,
+            );
+            let pl = &lm.midsagittal;
+            let m = crate::align::air::split_by_plane(
+                &m,
+                nalgebra::Vector3::from(pl.point),
+                nalgebra::Vector3::from(pl.normal),
+            );
             (m, lm)
         }
         _ => (m, lm),

@@ -9,6 +9,7 @@ pub mod islands;
 pub mod mask;
 pub mod morph;
 pub mod score;
+pub mod slits;
 pub mod voxelize;
 
 pub use mask::{AirwayClass, AirwayMask, LabelSpec, MaskParams};
