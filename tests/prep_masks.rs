@@ -233,6 +233,60 @@ fn mask_command_drops_the_sinuses_when_asked() {
     );
     let dropped = ml[0] - ml[1];
     // Session 7 (chambers only): 9–11.5 mL; session 11 with the ethmoid
-    // islands: 14.47 mL.
+    // islands: 14.47 mL; session 12 with the roof cells and the slits: 14.54 mL.
     assert!((13.5..15.5).contains(&dropped), "dropped {dropped} mL");
+}
+
+/// The last two steps of the CT study's mask (issue 12), after
+/// `drop_sinuses` and the landmarks: the ethmoid cells under the roof
+/// ([`rhinomorph::align::ct::drop_roof_cells`]) and the growth into thin
+/// slits ([`rhinomorph::prep::slits`]), each scored by the Dice with labels
+/// 3–5 on the native grid. Measured (session 12): `drop_sinuses` alone mean
+/// 0.817 (0.702–0.904); with the roof 0.837 (P001 0.817 → 0.861, P119
+/// 0.845 → 0.883; no case lower by more than 0.001); with the slits 0.847
+/// (P044 0.757 → 0.823, P059 0.785 → 0.816; P119 0.883 → 0.854).
+#[test]
+fn ct_roof_cells_and_slits_bring_the_mask_nearer_the_labels() {
+    let Some(root) = common::shared("data/nasalseg") else {
+        return;
+    };
+    let params = MaskParams {
+        drop_sinuses: true,
+        ..Default::default()
+    };
+    let scores: Vec<[f64; 3]> = common::NASALSEG_CT_IDS
+        .par_iter()
+        .map(|id| {
+            let (ct, labels) = common::nasalseg_ct_case(&root, id);
+            let (m, _) = mask::from_ct(&ct, &params).unwrap();
+            let (d, _) = rhinomorph::align::ct::drop_sinuses(&m, &params).unwrap();
+            let lm = rhinomorph::align::ct::from_ct(&ct, &d).unwrap();
+            let (r, n_roof) = rhinomorph::align::ct::drop_roof_cells(&d, &lm);
+            let (s, n_slit) = rhinomorph::prep::slits::grow_into_slits(
+                &r,
+                &ct,
+                &rhinomorph::prep::slits::SlitParams::default(),
+                rhinomorph::prep::slits::unsided,
+            );
+            let dice = [&d, &r, &s].map(|m| dice_with_airway_labels(m, &labels));
+            eprintln!(
+                "{id}: Dice {:.3} -> roof {:.3} ({n_roof} voxels) -> slits {:.3} ({n_slit} voxels)",
+                dice[0], dice[1], dice[2]
+            );
+            assert!(dice[1] >= dice[0] - 0.005, "{id}: roof {dice:?}");
+            assert!(dice[2] >= dice[1] - 0.04, "{id}: slits {dice:?}");
+            assert!(dice[2] >= 0.69, "{id}: {dice:?}");
+            dice
+        })
+        .collect();
+    let mean = |k: usize| scores.iter().map(|d| d[k]).sum::<f64>() / scores.len() as f64;
+    eprintln!(
+        "mean Dice {:.4} -> roof {:.4} -> slits {:.4}",
+        mean(0),
+        mean(1),
+        mean(2)
+    );
+    assert!(mean(1) >= mean(0) + 0.015, "roof: {} -> {}", mean(0), mean(1));
+    assert!(mean(2) >= mean(1) + 0.006, "slits: {} -> {}", mean(1), mean(2));
+    assert!(mean(2) >= 0.84, "final mean {}", mean(2));
 }

@@ -44,7 +44,7 @@ impl Default for SlitParams {
             depth_hu: 200.0,
             half_width_x_mm: 1.8,
             half_width_z_mm: 1.5,
-            steps: 2,
+            steps: 3,
         }
     }
 }
