@@ -116,6 +116,9 @@ fn main() -> anyhow::Result<()> {
             Ok("plane") => cl.midsagittal = ll.midsagittal,
             _ => {}
         }
+        if drop {
+            m = ct::finish_sinus_drop(&m, &img, &cl).0;
+        }
         let pl = &cl.midsagittal;
         if tracked_only {
             if let Some(t) = air::plane_and_choana(&m)?.3 {

@@ -286,7 +286,17 @@ fn ct_roof_cells_and_slits_bring_the_mask_nearer_the_labels() {
         mean(1),
         mean(2)
     );
-    assert!(mean(1) >= mean(0) + 0.015, "roof: {} -> {}", mean(0), mean(1));
-    assert!(mean(2) >= mean(1) + 0.006, "slits: {} -> {}", mean(1), mean(2));
+    assert!(
+        mean(1) >= mean(0) + 0.015,
+        "roof: {} -> {}",
+        mean(0),
+        mean(1)
+    );
+    assert!(
+        mean(2) >= mean(1) + 0.006,
+        "slits: {} -> {}",
+        mean(1),
+        mean(2)
+    );
     assert!(mean(2) >= 0.84, "final mean {}", mean(2));
 }

@@ -140,3 +140,50 @@ fn a_failing_subject_is_marked_excluded_and_counted() {
         .unwrap();
     assert_eq!(z["status"], "failed");
 }
+
+/// `[template] subject = ID` makes that subject the template (the summary
+/// says "chosen"); an id not among the subjects is an error listing them.
+#[test]
+fn a_chosen_template_subject_is_used_and_an_unknown_one_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let st = common::bin()
+        .args(["-q", "phantom", "--n", "3", "--seed", "5", "--out"])
+        .arg(&data)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let mut outs = Vec::new();
+    for (k, subject) in ["S003", "S009"].iter().enumerate() {
+        let mut toml = format!(
+            "name = \"chosen\"\nseed = 3\n[input]\nkind = \"labels\"\n\
+             [template]\nsubject = \"{subject}\"\n\
+             [register]\nlambda = 10.0\nlambdas = [10.0]\n[surface]\nfield_step = 2\n"
+        );
+        for id in ["S001", "S002", "S003"] {
+            toml += &format!("[[subjects]]\nfile = \"data/{id}_seg.nrrd\"\n");
+        }
+        let study = dir.path().join(format!("chosen{k}.toml"));
+        std::fs::write(&study, toml).unwrap();
+        let o = common::bin()
+            .arg("run")
+            .arg(&study)
+            .arg("--out")
+            .arg(dir.path().join(format!("out{k}")))
+            .output()
+            .unwrap();
+        outs.push((
+            o.status.success(),
+            String::from_utf8_lossy(&o.stderr).to_string(),
+        ));
+    }
+    let (ok, err) = &outs[0];
+    assert!(ok, "{err}");
+    assert!(err.contains("template = symmetric chosen S003"), "{err}");
+    let (ok, err) = &outs[1];
+    assert!(!ok, "{err}");
+    assert!(
+        err.contains("[template] subject = \"S009\"") && err.contains("S001, S002, S003"),
+        "{err}"
+    );
+}

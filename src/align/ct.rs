@@ -229,7 +229,8 @@ pub enum CtAms {
 /// and sphenoid sinuses), the room kept being the one nearest the choana of
 /// the undropped mask ([`air::plane_and_choana`]: the nasopharynx), and then
 /// without the ethmoid cells ([`crate::prep::islands`]; skipped when no
-/// septum plane is found).
+/// septum plane is found). Once the landmarks are found on its result,
+/// [`finish_sinus_drop`] does the rest.
 pub fn drop_sinuses(
     mask: &AirwayMask,
     params: &crate::prep::MaskParams,
@@ -286,6 +287,28 @@ pub fn drop_roof_cells(mask: &AirwayMask, lm: &Landmarks) -> (AirwayMask, usize)
         crate::prep::islands::ROOF_RISE_MM,
         crate::prep::islands::ROOF_LATERAL_MM,
     )
+}
+
+/// The rest of the `drop_sinuses` option once the landmarks `lm` are known
+/// (found on the mask of [`drop_sinuses`]): the cells under the roof
+/// ([`drop_roof_cells`]), then the growth into thin slits of `ct`
+/// ([`crate::prep::slits`], after the landmarks: grown before them it moved
+/// the AMS of P001 from 4.2 to 6.5 mm off the label AMS and the study's
+/// Dice fell from 0.800 to 0.794); unsided. Also the voxels dropped and
+/// added.
+pub fn finish_sinus_drop(
+    mask: &AirwayMask,
+    ct: &Volume<f32>,
+    lm: &Landmarks,
+) -> (AirwayMask, usize, usize) {
+    let (m, dropped) = drop_roof_cells(mask, lm);
+    let (m, added) = crate::prep::slits::grow_into_slits(
+        &m,
+        ct,
+        &crate::prep::slits::SlitParams::default(),
+        crate::prep::slits::unsided,
+    );
+    (m, dropped, added)
 }
 
 /// [`from_ct`] with the AMS taken as `ams` says.

@@ -112,8 +112,8 @@ impl InputArgs {
     /// plane computed when the file has none), else automatic; checked
     /// (inside the volume, AMS anterior of the choana, ≥ 20 mm apart).
     fn landmarks(&self, loaded: &Loaded) -> anyhow::Result<Landmarks> {
-        if let Some(lm) = &loaded.landmarks {
-            return Ok(lm.clone());
+        if let Some(lm) = loaded.landmarks {
+            return Ok(lm);
         }
         let name = self.input.display().to_string();
         let auto_plane =
@@ -264,19 +264,13 @@ impl InputArgs {
                 };
                 if self.drop_sinuses {
                     let lm = self.landmarks(&loaded)?;
-                    let (m, n) = crate::align::ct::drop_roof_cells(&loaded.mask, &lm);
+                    let ct = loaded.ct.as_ref().expect("a CT input keeps its volume");
+                    let (m, dropped, added) =
+                        crate::align::ct::finish_sinus_drop(&loaded.mask, ct, &lm);
                     tracing::info!(
-                        "{}: {n} voxels of ethmoid cells under the roof dropped",
+                        "{}: {dropped} voxels of ethmoid cells under the roof dropped, {added} voxels of thin slits added",
                         ctx(&self.input)
                     );
-                    let ct = loaded.ct.as_ref().expect("a CT input keeps its volume");
-                    let (m, n) = crate::prep::slits::grow_into_slits(
-                        &m,
-                        ct,
-                        &crate::prep::slits::SlitParams::default(),
-                        crate::prep::slits::unsided,
-                    );
-                    tracing::info!("{}: {n} voxels of thin slits added", ctx(&self.input));
                     loaded.mask = m;
                     loaded.landmarks = Some(lm);
                 }

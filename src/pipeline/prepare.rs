@@ -285,27 +285,20 @@ pub fn prepare_with(
         Some(f) => user_landmarks(f, id, &m, &lm)?,
         None => lm,
     };
-    let (m, lm) = match input {
+    // The CT study's last mask steps need the landmarks (the user's, when given).
+    let m = match input {
         Input::Ct {
             drop_sinuses: true, ..
         } => {
-            let m = crate::align::ct::drop_roof_cells(&m, &lm).0;
-            let ct = vol.to_f32();
-            let (m, _) = crate::prep::slits::grow_into_slits(
-                &m,
-                &ct,
-                &crate::prep::slits::SlitParams::default(),
-                crate::prep::slits::unsided,
-            );
+            let m = crate::align::ct::finish_sinus_drop(&m, &vol.to_f32(), &lm).0;
             let pl = &lm.midsagittal;
-            let m = crate::align::air::split_by_plane(
+            crate::align::air::split_by_plane(
                 &m,
                 nalgebra::Vector3::from(pl.point),
                 nalgebra::Vector3::from(pl.normal),
-            );
-            (m, lm)
+            )
         }
-        _ => (m, lm),
+        _ => m,
     };
     let a = Alignment::from_landmarks(&lm, crate::align::transform::NORMALISED_AMS_CHOANA_MM)
         .with_context(|| path.display().to_string())?;
@@ -369,7 +362,9 @@ pub fn user_landmarks(
 /// and its automatic CT landmarks (`align::ct::from_ct`: septum plane and
 /// choana from the air, AMS at the front tip of the palate bone). With
 /// `drop_sinuses` the sinuses are dropped first
-/// ([`crate::align::ct::drop_sinuses`]) and the landmarks found on what remains.
+/// ([`crate::align::ct::drop_sinuses`]) and the landmarks found on what
+/// remains; [`prepare_with`] then finishes the mask with them
+/// ([`crate::align::ct::finish_sinus_drop`]).
 fn ct_mask(
     vol: &AnyVolume,
     hu_threshold: f64,

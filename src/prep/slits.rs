@@ -170,7 +170,10 @@ mod tests {
         ct.slice_mut(s![8..9, .., 2..10]).fill(-300.0); // slit, apart
         ct.slice_mut(s![.., .., 10..18]).fill(-300.0); // broad, touching the room
         let g = Geometry::from_spacing([0.6, 1.0, 1.5], [0.0; 3]).unwrap();
-        let ct = Volume { data: ct, geometry: g };
+        let ct = Volume {
+            data: ct,
+            geometry: g,
+        };
         let mask = AirwayMask {
             classes: Volume {
                 data: ct.data.mapv(|v| u8::from(v < -400.0)),

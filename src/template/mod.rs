@@ -472,6 +472,24 @@ mod tests {
     }
 
     #[test]
+    fn an_empty_template_subject_is_refused() {
+        let p = TemplateParams {
+            subject: Some(" ".into()),
+            ..Default::default()
+        };
+        let e = p.validate().unwrap_err();
+        assert!(e.to_string().contains("subject"), "{e}");
+        assert!(
+            TemplateParams {
+                subject: Some("P044".into()),
+                ..Default::default()
+            }
+            .validate()
+            .is_ok()
+        );
+    }
+
+    #[test]
     fn grid_symmetry_is_checked() {
         assert!(check_symmetric_grid(-25.0, 0.25, 201).is_ok());
         assert!(check_symmetric_grid(-25.0, 0.25, 200).is_err());
