@@ -27,6 +27,13 @@
 //! 0.1–5.3 mm from the label ones): Dice 0.700 with the window alone, 0.768
 //! with the islands, 0.780 with the choana rule; the proxy of
 //! `examples/ct_vs_labels.rs` is 0.784 (0.855 with the label landmarks).
+//! Session 12: the cells under the roof dropped and the mask grown into thin
+//! slits after the landmarks (`align::ct::finish_sinus_drop`; mean native
+//! Dice with labels 3–5 0.817 → 0.846): Dice 0.802, 893 k pixels against
+//! 783 k. With the label landmarks as landmark files and the label study's
+//! template (`[template] subject = "P044"`): 0.848, so the CT landmarks are
+//! now the larger part of the gap; with the CT landmarks and template P044:
+//! 0.784 (before this session's mask steps: 0.765).
 //! Two full runs (164 s in release on this machine, session 8; 200 s in
 //! session 11), so ignored by default:
 //! `cargo test --release --test run_ct -- --ignored --nocapture`.

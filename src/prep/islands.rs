@@ -122,10 +122,11 @@ pub const ROOF_LATERAL_MM: f64 = 6.0;
 /// with unit `normal` is dropped.
 ///
 /// Measured on the 9 NasalSeg CT cases (native grid, after
-/// `drop_islands_above`, Dice with labels 3+4+5, the rule prototyped in
-/// Python): mean Dice 0.817 → 0.834 with 8 mm and 6 mm (best of rises 4–14
-/// and widths 3–8 mm); applied behind the choana too, it cut the
-/// nasopharynx (mean 0.818).
+/// `drop_islands_above`, Dice with labels 3+4+5; `tests/prep_masks.rs`):
+/// mean 0.817 → 0.837 (P001 0.817 → 0.861, P119 0.845 → 0.883, no case
+/// lower by more than 0.001). 8 mm and 6 mm were the best of rises 4–14 and
+/// widths 3–8 mm in a Python prototype; applied behind the choana too, the
+/// rule cut the nasopharynx (mean 0.818).
 pub fn drop_roof_cells(
     mask: &AirwayMask,
     point: Vector3<f64>,

@@ -13,9 +13,14 @@
 //! time so that it sees walls a few voxels apart.
 //!
 //! Measured on the 9 NasalSeg CT cases (native grid, Dice with labels
-//! 3+4+5 of the `--drop-sinuses` mask, prototyped in Python with
-//! scipy.ndimage): mean 0.837 → 0.846 with the defaults (P044 0.757 →
-//! 0.818, P059 0.785 → 0.812, P119 0.883 → 0.857).
+//! 3+4+5 of the `--drop-sinuses` mask after the roof cells;
+//! `tests/prep_masks.rs`): mean 0.837 → 0.846 with the defaults (P044
+//! 0.757 → 0.823, P059 0.785 → 0.816, P029 0.905 → 0.921; P119 0.883 →
+//! 0.854). The CT study's agreement with the label study
+//! (`tests/run_ct.rs`) with 2, 3 and 5 steps: 0.800, 0.802, 0.805 (with
+//! the label landmarks and template: 0.847, 0.848, 0.846); a depth of
+//! 350 HU: 0.795. Thresholds of −450 or −500 HU instead of −400 did not
+//! help (mean 0.838 and 0.798 with 2 steps: P044 loses its meati).
 
 use super::mask::{AirwayClass, AirwayMask};
 use crate::volume::Volume;
