@@ -146,7 +146,8 @@ use thiserror::Error;
 pub struct SurfaceParams {
     /// y of the inlet plane, mm of the normalised frame (negative = in front
     /// of AMS); snapped to the nearest slice. `None`: the stack's anterior
-    /// end moved back by `inlet_inset_mm`.
+    /// end moved back by `inlet_inset_mm`, and further back to the first
+    /// slice that holds both passages.
     pub inlet_y_mm: Option<f64>,
     /// Distance of the default inlet plane behind the stack's first slice,
     /// normalised mm (the first slices hold the closed tip of the vestibule).
@@ -569,7 +570,7 @@ pub fn cut_slices(
         }
         Ok(i as usize)
     };
-    let inlet = at(
+    let mut inlet = at(
         "inlet",
         params.inlet_y_mm.unwrap_or(first + params.inlet_inset_mm),
     )?;
@@ -577,6 +578,28 @@ pub fn cut_slices(
         "outlet",
         params.outlet_y_mm.unwrap_or(last - params.outlet_inset_mm),
     )?;
+    // The default inlet moves back to the first slice that holds both
+    // passages (an average whose front slices hold one nostril only); a
+    // plane the user set stays where it is and is checked by the caller.
+    if params.inlet_y_mm.is_none() {
+        let both = |iy: usize| {
+            let (_, sides) = pixel_sides(stack, iy);
+            sides.iter().any(|&r| r) && sides.iter().any(|&r| !r)
+        };
+        let start = inlet;
+        while inlet + 2 < outlet && !both(inlet) {
+            inlet += 1;
+        }
+        if !both(inlet) {
+            inlet = start;
+        } else if inlet != start {
+            tracing::info!(
+                "surface: inlet plane moved from y = {:.2} to {:.2} mm (normalised), the first slice with both passages",
+                stack.y_mm(start),
+                stack.y_mm(inlet)
+            );
+        }
+    }
     if outlet < inlet + 2 {
         return Err(SurfaceError::CutOrder {
             inlet,
@@ -1213,4 +1236,48 @@ fn build(
         patches,
         report,
     })
+}
+
+#[cfg(test)]
+mod inlet_tests {
+    use super::*;
+    use ndarray::Array3;
+
+    /// 12 slices (1 mm apart, y −2…9) with a right passage (x < 0) in every
+    /// slice and a left one from slice 4 on.
+    fn one_nostril_in_front() -> SliceStack {
+        let mut c = Array3::<u8>::zeros((11, 12, 5));
+        for iy in 0..12 {
+            c[[2, iy, 2]] = 1;
+            if iy >= 4 {
+                c[[8, iy, 2]] = 2;
+            }
+        }
+        SliceStack {
+            classes: c,
+            origin_mm: [-5.0, -2.0, -2.0],
+            pixel_mm: 1.0,
+            spacing_mm: 1.0,
+            clipped_voxels: 0,
+        }
+    }
+
+    #[test]
+    fn the_default_inlet_moves_back_to_the_first_slice_with_both_passages() {
+        let stack = one_nostril_in_front();
+        let (i_in, i_out) = cut_slices(&stack, &SurfaceParams::default()).unwrap();
+        assert_eq!(
+            i_in, 4,
+            "inset 2 mm gives slice 2, which holds the right passage only"
+        );
+        assert!(i_out > i_in + 2);
+        // A plane the user put there stays and is refused by the surface.
+        let p = SurfaceParams {
+            inlet_y_mm: Some(0.0),
+            ..Default::default()
+        };
+        assert_eq!(cut_slices(&stack, &p).unwrap().0, 2);
+        let e = surface_from_stack(&stack, 60.0, &p).unwrap_err();
+        assert!(e.to_string().contains("cuts no left passage"), "{e}");
+    }
 }
