@@ -30,6 +30,18 @@ fn write_labels(path: &Path, value: i16) {
     std::fs::write(path, bytes).unwrap();
 }
 
+/// Three phantom label maps (S001–S003, seed 5) in `dir/data`.
+fn phantom_data(dir: &Path) -> std::path::PathBuf {
+    let data = dir.join("data");
+    let st = common::bin()
+        .args(["-q", "phantom", "--n", "3", "--seed", "5", "--out"])
+        .arg(&data)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    data
+}
+
 #[test]
 fn all_invalid_subjects_is_an_error_naming_each_reason() {
     let dir = tempfile::tempdir().unwrap();
@@ -84,13 +96,7 @@ fn all_invalid_subjects_is_an_error_naming_each_reason() {
 #[test]
 fn a_failing_subject_is_marked_excluded_and_counted() {
     let dir = tempfile::tempdir().unwrap();
-    let data = dir.path().join("data");
-    let st = common::bin()
-        .args(["-q", "phantom", "--n", "3", "--seed", "5", "--out"])
-        .arg(&data)
-        .status()
-        .unwrap();
-    assert!(st.success());
+    let data = phantom_data(dir.path());
     write_labels(&data.join("Z999_seg.nrrd"), 0);
     let out = dir.path().join("out");
     // One λ and a coarse surface keep this short.
@@ -146,13 +152,7 @@ fn a_failing_subject_is_marked_excluded_and_counted() {
 #[test]
 fn a_chosen_template_subject_is_used_and_an_unknown_one_named() {
     let dir = tempfile::tempdir().unwrap();
-    let data = dir.path().join("data");
-    let st = common::bin()
-        .args(["-q", "phantom", "--n", "3", "--seed", "5", "--out"])
-        .arg(&data)
-        .status()
-        .unwrap();
-    assert!(st.success());
+    phantom_data(dir.path());
     let mut outs = Vec::new();
     for (k, subject) in ["S003", "S009"].iter().enumerate() {
         let mut toml = format!(
