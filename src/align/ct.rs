@@ -270,8 +270,8 @@ pub fn drop_sinuses(
     }
 }
 
-/// The second half of the `drop_sinuses` option, once the landmarks are
-/// known: the ethmoid cells that join the meatus inside a coronal plane
+/// The roof step of [`finish_sinus_drop`], once the landmarks are known:
+/// the ethmoid cells that join the meatus inside a coronal plane
 /// ([`crate::prep::islands::drop_roof_cells`], in front of `lm`'s choana,
 /// sides by its mid-sagittal plane); also the voxels dropped. The landmarks
 /// are found before it: on P074 and P016 the cut roof moved the tracked

@@ -256,7 +256,7 @@ pub fn prepare_with(
 ) -> anyhow::Result<Prepared> {
     let vol = io::read_volume(path, limits)?;
     let mut warnings = Vec::new();
-    let (m, lm) = match input {
+    let (m, lm, ct) = match input {
         Input::Labels(labels) => {
             let lv: Volume<i32> = vol.to_labels().with_context(|| {
                 format!(
@@ -273,24 +273,30 @@ pub fn prepare_with(
             };
             let m = mask::from_labels(&lv, &p).with_context(|| path.display().to_string())?;
             let lm = landmarks::from_label_mask(&m).with_context(|| path.display().to_string())?;
-            (m, lm)
+            (m, lm, None)
         }
         Input::Ct {
             hu_threshold,
             ams,
             drop_sinuses,
-        } => ct_mask(&vol, hu_threshold, ams, drop_sinuses, path)?,
+        } => {
+            let (m, lm, ct) = ct_mask(&vol, hu_threshold, ams, drop_sinuses, path)?;
+            (m, lm, Some(ct))
+        }
     };
     let lm = match landmarks_file {
         Some(f) => user_landmarks(f, id, &m, &lm)?,
         None => lm,
     };
     // The CT study's last mask steps need the landmarks (the user's, when given).
-    let m = match input {
-        Input::Ct {
-            drop_sinuses: true, ..
-        } => {
-            let m = crate::align::ct::finish_sinus_drop(&m, &vol.to_f32(), &lm).0;
+    let m = match (input, &ct) {
+        (
+            Input::Ct {
+                drop_sinuses: true, ..
+            },
+            Some(ct),
+        ) => {
+            let m = crate::align::ct::finish_sinus_drop(&m, ct, &lm).0;
             let pl = &lm.midsagittal;
             crate::align::air::split_by_plane(
                 &m,
@@ -359,8 +365,9 @@ pub fn user_landmarks(
 
 /// The airway of a CT in HU (`mask::from_ct`: air below `hu_threshold`,
 /// outside air removed) split into right / left by the mid-sagittal plane,
-/// and its automatic CT landmarks (`align::ct::from_ct`: septum plane and
-/// choana from the air, AMS at the front tip of the palate bone). With
+/// its automatic CT landmarks (`align::ct::from_ct`: septum plane and
+/// choana from the air, AMS at the front tip of the palate bone) and the CT
+/// in HU as f32. With
 /// `drop_sinuses` the sinuses are dropped first
 /// ([`crate::align::ct::drop_sinuses`]) and the landmarks found on what
 /// remains; [`prepare_with`] then finishes the mask with them
@@ -371,7 +378,11 @@ fn ct_mask(
     ams: crate::align::ct::CtAms,
     drop_sinuses: bool,
     path: &Path,
-) -> anyhow::Result<(crate::prep::AirwayMask, crate::align::Landmarks)> {
+) -> anyhow::Result<(
+    crate::prep::AirwayMask,
+    crate::align::Landmarks,
+    Volume<f32>,
+)> {
     let ct = vol.to_f32();
     let p = MaskParams {
         hu_threshold,
@@ -391,7 +402,7 @@ fn ct_mask(
         nalgebra::Vector3::from(pl.point),
         nalgebra::Vector3::from(pl.normal),
     );
-    Ok((sided, lm))
+    Ok((sided, lm, ct))
 }
 
 /// CT stacks are sided by the mid-sagittal plane only; from the choana
