@@ -46,6 +46,8 @@ pub struct RunRecord {
     pub tool: &'static str,
     /// Crate version.
     pub version: &'static str,
+    /// Digest of the sources of this build (`build.rs`; it salts the cache).
+    pub source_id: &'static str,
     /// The command that ran (`demo`, `run`, `shape`, …).
     pub command: String,
     /// Seed of every random step.
@@ -89,6 +91,7 @@ impl RunRecord {
         Self {
             tool: "rhinomorph",
             version: env!("CARGO_PKG_VERSION"),
+            source_id: env!("RHINOMORPH_SOURCE_ID"),
             command: command.into(),
             seed: None,
             params: serde_json::Value::Null,

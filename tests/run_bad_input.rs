@@ -180,10 +180,88 @@ fn a_chosen_template_subject_is_used_and_an_unknown_one_named() {
     let (ok, err) = &outs[0];
     assert!(ok, "{err}");
     assert!(err.contains("template = symmetric chosen S003"), "{err}");
+    // The medoid's distance sums are still tabled, with the chosen template marked.
+    let csv = std::fs::read_to_string(dir.path().join("out0/tables/template_choice.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next(),
+        Some("subject,distance_sum_mm,rank,template"),
+        "{csv}"
+    );
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 3, "{csv}");
+    let chosen: Vec<&str> = rows
+        .iter()
+        .filter(|r| r[3] == "true")
+        .map(|r| r[0])
+        .collect();
+    assert_eq!(chosen, ["S003"], "{csv}");
+    let mut by_rank: Vec<(i64, f64)> = rows
+        .iter()
+        .map(|r| (r[2].parse().unwrap(), r[1].parse().unwrap()))
+        .collect();
+    by_rank.sort_by_key(|r| r.0);
+    assert_eq!(
+        by_rank.iter().map(|r| r.0).collect::<Vec<_>>(),
+        [1, 2, 3],
+        "{csv}"
+    );
+    assert!(
+        by_rank[0].1 > 0.0 && by_rank.windows(2).all(|w| w[0].1 <= w[1].1),
+        "ranks follow the sums: {csv}"
+    );
     let (ok, err) = &outs[1];
     assert!(!ok, "{err}");
     assert!(
         err.contains("[template] subject = \"S009\"") && err.contains("S001, S002, S003"),
         "{err}"
+    );
+}
+
+/// A population stage that fails (here the export: an inlet plane the user
+/// set behind the average) is reported and the run goes on, writing the
+/// report, but the command exits with an error naming the stage.
+#[test]
+fn a_failed_population_stage_writes_the_report_and_exits_with_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    phantom_data(dir.path());
+    let mut toml = "name = \"export-fails\"\nseed = 3\n[input]\nkind = \"labels\"\n\
+                    [register]\nlambda = 10.0\nlambdas = [10.0]\n\
+                    [surface]\nfield_step = 2\ninlet_y_mm = 500.0\n"
+        .to_string();
+    for id in ["S001", "S002", "S003"] {
+        toml += &format!("[[subjects]]\nfile = \"data/{id}_seg.nrrd\"\n");
+    }
+    let study = dir.path().join("study.toml");
+    std::fs::write(&study, toml).unwrap();
+    let out = dir.path().join("out");
+    let o = common::bin()
+        .arg("run")
+        .arg(&study)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert!(
+        err.contains("1 stage(s) failed") && err.contains("export: FAILED"),
+        "{err}"
+    );
+    assert!(err.contains("inlet"), "the reason is given: {err}");
+    for f in [
+        "index.html",
+        "run.json",
+        "tables/csa.csv",
+        "stacks/average.nrrd",
+    ] {
+        assert!(
+            out.join(f).is_file(),
+            "{f} written despite the failed export"
+        );
+    }
+    assert!(
+        !out.join("meshes/average.stl").exists(),
+        "no mesh from a failed export"
     );
 }

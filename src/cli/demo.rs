@@ -103,7 +103,7 @@ pub fn run(global: &GlobalArgs, args: DemoArgs) -> anyhow::Result<()> {
         );
     }
     let quiet = global.quiet;
-    crate::pipeline::run::run(&study, &opts, &|line| {
+    let outcome = crate::pipeline::run::run(&study, &opts, &|line| {
         if !quiet {
             eprintln!("{line}");
         }
@@ -114,7 +114,7 @@ pub fn run(global: &GlobalArgs, args: DemoArgs) -> anyhow::Result<()> {
     if !quiet {
         eprintln!("wrote {}", args.out.display());
     }
-    Ok(())
+    super::run::no_failed_stage(&outcome.record, &args.out)
 }
 
 /// The demo's study: one subject per phantom, its group and generator

@@ -63,7 +63,7 @@ pub fn run(global: &GlobalArgs, args: RunArgs) -> anyhow::Result<()> {
     let opts = options(&study, &args.common, global, "run".into());
     let out = opts.out.clone();
     let quiet = global.quiet;
-    in_pool(args.common.threads, || {
+    let outcome = in_pool(args.common.threads, || {
         run_study(&study, &opts, &|line| {
             if !quiet {
                 eprintln!("{line}");
@@ -73,6 +73,29 @@ pub fn run(global: &GlobalArgs, args: RunArgs) -> anyhow::Result<()> {
     if !quiet {
         eprintln!("wrote {}", out.display());
     }
+    no_failed_stage(&outcome.record, &out)
+}
+
+/// An error naming every population stage of `record` that failed (csa,
+/// export, shape: `run` reports them and goes on, so the output folder is
+/// whole, but a script must not take the run for a success).
+pub fn no_failed_stage(
+    record: &crate::runlog::RunRecord,
+    out: &std::path::Path,
+) -> anyhow::Result<()> {
+    let failed: Vec<&str> = record
+        .stages
+        .iter()
+        .filter(|s| s.failed > 0 && s.stage != "prepare")
+        .map(|s| s.summary.as_str())
+        .collect();
+    anyhow::ensure!(
+        failed.is_empty(),
+        "{} stage(s) failed (the rest of {} was written): {}",
+        failed.len(),
+        out.display(),
+        failed.join("; ")
+    );
     Ok(())
 }
 

@@ -8,7 +8,9 @@
 //! `stacks/average.nrrd`, `stacks/frequency.nrrd`, `stacks/template.nrrd`,
 //! `stacks/subjects/<id>.nrrd` (each subject's slice stack, kept for
 //! inspection and for the warping passes), `tables/overlap.csv`,
-//! `tables/registration.csv`, `tables/template_control_points.csv`,
+//! `tables/registration.csv`, `tables/template_choice.csv` (every
+//! subject's summed distance to the others, which the medoid minimises),
+//! `tables/template_control_points.csv`,
 //! `tables/control_points.csv` (each subject's registered control points at
 //! the study's λ), `figures/overlap`, `figures/features_matched`,
 //! `figures/average_sheet`, `figures/average_atlas` (the average's
@@ -93,6 +95,10 @@ pub struct AverageOutcome {
     pub template_rule: &'static str,
     /// The final template.
     pub template: Vec<TemplateSlice>,
+    /// Per subject (order of `prepared`): the sum of its skeleton-stack
+    /// distances to all others, mm, which the medoid minimises
+    /// ([`crate::template::medoid`]).
+    pub distance_sums: Vec<f64>,
     /// The registrations at the study's λ (final template).
     pub main: Pass,
     /// Coverage at the study's λ (final template).
@@ -332,8 +338,9 @@ pub fn run_staged(
     }
     let mut clock = PhaseClock::start();
     let pts: Vec<_> = targets.iter().map(|t| &t.points).collect();
+    let (medoid_index, distance_sums) = medoid(&pts, study.template.missing_slice_penalty_mm)?;
     let m = match &study.template.subject {
-        None => medoid(&pts, study.template.missing_slice_penalty_mm)?.0,
+        None => medoid_index,
         Some(id) => prepared.iter().position(|p| &p.id == id).with_context(|| {
             format!(
                 "[template] subject = {id:?} is not among the {} subjects that completed the per-subject stages ({})",
@@ -492,6 +499,7 @@ pub fn run_staged(
             "medoid"
         },
         template,
+        distance_sums,
         main,
         coverage,
         overlap,
@@ -544,6 +552,7 @@ fn write_outputs(
     // Tables.
     overlap_table(&o.overlap).write(&tables)?;
     registration_table(o, study).write(&tables)?;
+    template_choice_table(o).write(&tables)?;
     template_points_table(&o.template).write(&tables)?;
     control_points_table(o).write(&tables)?;
     feature_table(&o.features).write(&tables)?;
@@ -686,6 +695,37 @@ fn registration_table(o: &AverageOutcome, study: &AverageStudy) -> Table {
         .with("mean_dist_back_mm", back)
         .with("iterations", it)
         .with("failure", why)
+}
+
+/// `template_choice`: every subject's summed skeleton-stack distance to the
+/// others, its rank (1 = the medoid) and whether it is the template. The
+/// choice can be close: in the label study of the 9 NasalSeg cases with a
+/// CT the four best sums lie within 5 % of each other.
+fn template_choice_table(o: &AverageOutcome) -> Table {
+    let mut order: Vec<usize> = (0..o.prepared.len()).collect();
+    order.sort_by(|&a, &b| {
+        o.distance_sums[a]
+            .total_cmp(&o.distance_sums[b])
+            .then(a.cmp(&b))
+    });
+    let mut rank = vec![0i64; order.len()];
+    for (r, &k) in order.iter().enumerate() {
+        rank[k] = r as i64 + 1;
+    }
+    Table::new("template_choice")
+        .with(
+            "subject",
+            o.prepared.iter().map(|p| p.id.clone()).collect::<Vec<_>>(),
+        )
+        .with("distance_sum_mm", o.distance_sums.clone())
+        .with("rank", rank)
+        .with(
+            "template",
+            o.prepared
+                .iter()
+                .map(|p| p.id == o.template_subject)
+                .collect::<Vec<_>>(),
+        )
 }
 
 fn template_points_table(t: &[TemplateSlice]) -> Table {

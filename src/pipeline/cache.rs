@@ -41,12 +41,16 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 pub struct KeyBuilder(Sha256);
 
 impl KeyBuilder {
-    /// A key for `stage`, salted with the crate version (a new version may
-    /// compute differently).
+    /// A key for `stage`, salted with the crate version and the digest of
+    /// the sources it was built from (`build.rs`): a build whose code
+    /// differs may compute differently, so it never reuses another build's
+    /// entries.
     pub fn new(stage: &str) -> Self {
         let mut h = Sha256::new();
         h.update(b"rhinomorph-cache-v1\0");
         h.update(env!("CARGO_PKG_VERSION").as_bytes());
+        h.update(b"\0");
+        h.update(env!("RHINOMORPH_SOURCE_ID").as_bytes());
         h.update(b"\0");
         h.update(stage.as_bytes());
         h.update(b"\0");

@@ -24,7 +24,8 @@
 //! ([`super::cache`]), which is then copied into the output folder: a
 //! rerun of an unchanged study copies the same bytes again and computes
 //! nothing. A failure of csa, export or shape is reported (summary,
-//! `run.json`) and the run goes on; without an average there is nothing to
+//! `run.json`) and the run goes on (the `run` and `demo` commands then
+//! exit with an error naming it, [`crate::cli::run::no_failed_stage`]); without an average there is nothing to
 //! go on with, so fewer than two prepared subjects, or a failed average, is
 //! an error (listing every subject's reason).
 //!
