@@ -2,11 +2,12 @@
 //! (P001 of ../shared/data/nasalseg; skipped with a message when absent).
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use rhinomorph::align::{Alignment, landmarks};
+use rhinomorph::align::{Alignment, ct as ct_lm, landmarks};
 use rhinomorph::io::{self, ReadLimits};
 use rhinomorph::prep::edt::squared_edt;
 use rhinomorph::prep::mask::{self, MaskParams};
 use rhinomorph::prep::morph::{self, BorderMode};
+use rhinomorph::prep::slits::{self, SlitParams};
 use rhinomorph::slice::{self, SliceParams};
 
 #[path = "../common/mod.rs"]
@@ -36,6 +37,25 @@ fn benches(c: &mut Criterion) {
     });
     g.bench_function("ct_airway_mask", |b| {
         b.iter(|| mask::from_ct(&ct, &MaskParams::default()).unwrap())
+    });
+    // The `drop_sinuses` option: chambers and islands, then (after the
+    // landmarks) the roof cells and the slit growth.
+    let (air_mask, _) = mask::from_ct(&ct, &MaskParams::default()).unwrap();
+    g.bench_function("ct_drop_sinuses", |b| {
+        b.iter(|| ct_lm::drop_sinuses(&air_mask, &MaskParams::default()).unwrap())
+    });
+    let dropped = ct_lm::drop_sinuses(&air_mask, &MaskParams::default())
+        .unwrap()
+        .0;
+    g.bench_function("ct_landmarks_floor_ams", |b| {
+        b.iter(|| ct_lm::from_ct_with(&ct, &dropped, ct_lm::CtAms::Floor).unwrap())
+    });
+    let ct_landmarks = ct_lm::from_ct_with(&ct, &dropped, ct_lm::CtAms::Floor).unwrap();
+    g.bench_function("ct_roof_cells", |b| {
+        b.iter(|| ct_lm::drop_roof_cells(&dropped, &ct_landmarks))
+    });
+    g.bench_function("ct_slit_growth", |b| {
+        b.iter(|| slits::grow_into_slits(&dropped, &ct, &SlitParams::default(), slits::unsided))
     });
     let labels = io::read_volume(&lab_path, &ReadLimits::default())
         .unwrap()
