@@ -66,6 +66,10 @@ pub struct RunRecord {
     /// single-stage commands).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub stages: Vec<StageRecord>,
+    /// The study's warnings (the average's: slices that did not register, a
+    /// near-tie medoid, …), shown in the report.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
 }
 
 /// What one stage of `run` did.
@@ -100,6 +104,7 @@ impl RunRecord {
             subjects: Vec::new(),
             threads: rayon::current_num_threads(),
             stages: Vec::new(),
+            warnings: Vec::new(),
         }
     }
 

@@ -265,3 +265,52 @@ fn a_failed_population_stage_writes_the_report_and_exits_with_an_error() {
         "no mesh from a failed export"
     );
 }
+
+/// With two subjects the medoid is a tie (each one's summed distance is
+/// their one distance): the warning reaches `run.json` and the report.
+/// (Two subjects are also too few for the shape stage, which fails alone.)
+#[test]
+fn a_tied_medoid_is_warned_of_in_run_json_and_the_report() {
+    let dir = tempfile::tempdir().unwrap();
+    phantom_data(dir.path());
+    let mut toml = "name = \"tie\"\nseed = 3\n[input]\nkind = \"labels\"\n\
+                    [register]\nlambda = 10.0\nlambdas = [10.0]\n[surface]\nfield_step = 2\n"
+        .to_string();
+    for id in ["S001", "S002"] {
+        toml += &format!("[[subjects]]\nfile = \"data/{id}_seg.nrrd\"\n");
+    }
+    let study = dir.path().join("study.toml");
+    std::fs::write(&study, toml).unwrap();
+    let out = dir.path().join("out");
+    let o = common::bin()
+        .args(["-q", "run"])
+        .arg(&study)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    // Two subjects are too few for the shape statistics: that stage alone fails.
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert!(
+        err.contains("1 stage(s) failed")
+            && err.contains("shape: FAILED")
+            && err.contains("at least 3"),
+        "{err}"
+    );
+    let run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+    let warnings: Vec<&str> = run["warnings"]
+        .as_array()
+        .expect("run.json lists the warnings")
+        .iter()
+        .filter_map(|w| w.as_str())
+        .collect();
+    let tie = warnings
+        .iter()
+        .find(|w| w.contains("template: the medoid S001") && w.contains("leads S002"))
+        .unwrap_or_else(|| panic!("no near-tie warning in {warnings:?}"));
+    assert!(tie.contains("by only 0.0 %"), "{tie}");
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(html.contains("leads S002"), "the report shows the warning");
+}

@@ -81,6 +81,7 @@ pub fn record(rec: &mut crate::runlog::RunRecord, o: &AverageOutcome) {
             reason: f.reason.clone(),
         });
     }
+    rec.warnings.extend(o.warnings.iter().cloned());
 }
 
 /// One line per stage for the terminal.

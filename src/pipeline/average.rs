@@ -355,6 +355,13 @@ pub fn run_staged(
     let mut template = template_from_stack(&medoid_stack, study)?;
     let grid = stack_grid(&medoid_stack);
     let mut warnings = Vec::new();
+    if study.template.subject.is_none() {
+        let ids: Vec<&str> = prepared.iter().map(|p| p.id.as_str()).collect();
+        if let Some(w) = near_tie(&ids, &distance_sums, NEAR_TIE_FRACTION) {
+            tracing::warn!("{w}");
+            warnings.push(w);
+        }
+    }
     clock.lap("template");
     {
         let k: Vec<usize> = template.iter().map(|t| t.control.len()).collect();
@@ -697,6 +704,34 @@ fn registration_table(o: &AverageOutcome, study: &AverageStudy) -> Table {
         .with("failure", why)
 }
 
+/// A medoid whose summed distance lies within this fraction of the
+/// runner-up's is reported as a near tie ([`near_tie`]).
+pub const NEAR_TIE_FRACTION: f64 = 0.02;
+
+/// A warning when the runner-up's summed distance (`sums`, per subject
+/// `ids`) exceeds the medoid's by less than `fraction` of it: the choice is
+/// then close to arbitrary, and the average can follow it (9 NasalSeg
+/// cases: the label study's averages with its 1st and 6th subject as
+/// template agree at Dice 0.881; the 27-case study's medoid leads by 0.4 %).
+pub fn near_tie(ids: &[&str], sums: &[f64], fraction: f64) -> Option<String> {
+    let mut order: Vec<usize> = (0..sums.len()).collect();
+    order.sort_by(|&a, &b| sums[a].total_cmp(&sums[b]).then(a.cmp(&b)));
+    let (&best, &next) = (order.first()?, order.get(1)?);
+    let gap = (sums[next] - sums[best]) / sums[best];
+    (gap < fraction).then(|| {
+        format!(
+            "template: the medoid {} (summed distance {:.2} mm) leads {} ({:.2} mm) by only {:.1} %; \
+             the average can depend on this choice (tables/template_choice.csv; \
+             [template] iterations = 3 lessens it, [template] subject fixes it)",
+            ids[best],
+            sums[best],
+            ids[next],
+            sums[next],
+            100.0 * gap
+        )
+    })
+}
+
 /// `template_choice`: every subject's summed skeleton-stack distance to the
 /// others, its rank (1 = the medoid) and whether it is the template. The
 /// choice can be close: in the label study of the 9 NasalSeg cases with a
@@ -884,4 +919,25 @@ fn agreement_table(rows: &[crate::average::agreement::AgreementRow]) -> Table {
         )
         .with("mean_y", rows.iter().map(|r| r.mean[1]).collect::<Vec<_>>())
         .with("n", rows.iter().map(|r| r.n).collect::<Vec<_>>())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::near_tie;
+
+    #[test]
+    fn a_medoid_close_to_the_runner_up_is_a_near_tie() {
+        let ids = ["A", "B", "C"];
+        let w = near_tie(&ids, &[30.0, 20.0, 20.3], 0.02).expect("1.5 % apart");
+        assert!(
+            w.contains("medoid B") && w.contains("leads C") && w.contains("1.5 %"),
+            "{w}"
+        );
+        assert_eq!(
+            near_tie(&ids, &[30.0, 20.0, 20.5], 0.02),
+            None,
+            "2.5 % apart"
+        );
+        assert_eq!(near_tie(&ids[..1], &[20.0], 0.02), None, "one subject");
+    }
 }

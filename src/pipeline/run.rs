@@ -909,6 +909,7 @@ impl Runner<'_> {
         for w in &info.warnings {
             tracing::warn!("{w}");
         }
+        self.rec.warnings.extend(info.warnings.iter().cloned());
         let needed = [Stage::Csa, Stage::Export]
             .iter()
             .any(|&s| self.target.mode(s) == Mode::Compute);
