@@ -147,6 +147,38 @@ fn a_failing_subject_is_marked_excluded_and_counted() {
     assert_eq!(z["status"], "failed");
 }
 
+/// The `[surface]` table of the phantom studies below (a coarse field).
+const COARSE_SURFACE: &str = "[surface]\nfield_step = 2\n";
+
+/// Writes `dir/NAME.toml` (the phantom subjects `ids` of `dir/data`,
+/// λ = 10 only, then the TOML tables `extra`), runs it into `dir/NAME` and
+/// returns the command's output and that folder.
+fn run_phantom_study(
+    dir: &Path,
+    name: &str,
+    extra: &str,
+    ids: &[&str],
+) -> (std::process::Output, std::path::PathBuf) {
+    let mut toml = format!(
+        "name = \"{name}\"\nseed = 3\n[input]\nkind = \"labels\"\n\
+         [register]\nlambda = 10.0\nlambdas = [10.0]\n{extra}"
+    );
+    for id in ids {
+        toml += &format!("[[subjects]]\nfile = \"data/{id}_seg.nrrd\"\n");
+    }
+    let study = dir.join(format!("{name}.toml"));
+    std::fs::write(&study, toml).unwrap();
+    let out = dir.join(name);
+    let o = common::bin()
+        .arg("run")
+        .arg(&study)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    (o, out)
+}
+
 /// `[template] subject = ID` makes that subject the template (the summary
 /// says "chosen"); an id not among the subjects is an error listing them.
 #[test]
@@ -155,23 +187,13 @@ fn a_chosen_template_subject_is_used_and_an_unknown_one_named() {
     phantom_data(dir.path());
     let mut outs = Vec::new();
     for (k, subject) in ["S003", "S009"].iter().enumerate() {
-        let mut toml = format!(
-            "name = \"chosen\"\nseed = 3\n[input]\nkind = \"labels\"\n\
-             [template]\nsubject = \"{subject}\"\n\
-             [register]\nlambda = 10.0\nlambdas = [10.0]\n[surface]\nfield_step = 2\n"
+        let extra = format!("[template]\nsubject = \"{subject}\"\n{COARSE_SURFACE}");
+        let (o, _) = run_phantom_study(
+            dir.path(),
+            &format!("out{k}"),
+            &extra,
+            &["S001", "S002", "S003"],
         );
-        for id in ["S001", "S002", "S003"] {
-            toml += &format!("[[subjects]]\nfile = \"data/{id}_seg.nrrd\"\n");
-        }
-        let study = dir.path().join(format!("chosen{k}.toml"));
-        std::fs::write(&study, toml).unwrap();
-        let o = common::bin()
-            .arg("run")
-            .arg(&study)
-            .arg("--out")
-            .arg(dir.path().join(format!("out{k}")))
-            .output()
-            .unwrap();
         outs.push((
             o.status.success(),
             String::from_utf8_lossy(&o.stderr).to_string(),
@@ -225,23 +247,8 @@ fn a_chosen_template_subject_is_used_and_an_unknown_one_named() {
 fn a_failed_population_stage_writes_the_report_and_exits_with_an_error() {
     let dir = tempfile::tempdir().unwrap();
     phantom_data(dir.path());
-    let mut toml = "name = \"export-fails\"\nseed = 3\n[input]\nkind = \"labels\"\n\
-                    [register]\nlambda = 10.0\nlambdas = [10.0]\n\
-                    [surface]\nfield_step = 2\ninlet_y_mm = 500.0\n"
-        .to_string();
-    for id in ["S001", "S002", "S003"] {
-        toml += &format!("[[subjects]]\nfile = \"data/{id}_seg.nrrd\"\n");
-    }
-    let study = dir.path().join("study.toml");
-    std::fs::write(&study, toml).unwrap();
-    let out = dir.path().join("out");
-    let o = common::bin()
-        .arg("run")
-        .arg(&study)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let extra = format!("{COARSE_SURFACE}inlet_y_mm = 500.0\n");
+    let (o, out) = run_phantom_study(dir.path(), "out", &extra, &["S001", "S002", "S003"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "{err}");
     assert!(
@@ -273,22 +280,7 @@ fn a_failed_population_stage_writes_the_report_and_exits_with_an_error() {
 fn a_tied_medoid_is_warned_of_in_run_json_and_the_report() {
     let dir = tempfile::tempdir().unwrap();
     phantom_data(dir.path());
-    let mut toml = "name = \"tie\"\nseed = 3\n[input]\nkind = \"labels\"\n\
-                    [register]\nlambda = 10.0\nlambdas = [10.0]\n[surface]\nfield_step = 2\n"
-        .to_string();
-    for id in ["S001", "S002"] {
-        toml += &format!("[[subjects]]\nfile = \"data/{id}_seg.nrrd\"\n");
-    }
-    let study = dir.path().join("study.toml");
-    std::fs::write(&study, toml).unwrap();
-    let out = dir.path().join("out");
-    let o = common::bin()
-        .args(["-q", "run"])
-        .arg(&study)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let (o, out) = run_phantom_study(dir.path(), "out", COARSE_SURFACE, &["S001", "S002"]);
     // Two subjects are too few for the shape statistics: that stage alone fails.
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "{err}");

@@ -704,6 +704,14 @@ fn registration_table(o: &AverageOutcome, study: &AverageStudy) -> Table {
         .with("failure", why)
 }
 
+/// Subject indices by increasing summed distance, ties by index (the
+/// order [`crate::template::medoid`] picks from).
+fn by_sum(sums: &[f64]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..sums.len()).collect();
+    order.sort_by(|&a, &b| sums[a].total_cmp(&sums[b]).then(a.cmp(&b)));
+    order
+}
+
 /// A medoid whose summed distance lies within this fraction of the
 /// runner-up's is reported as a near tie ([`near_tie`]).
 pub const NEAR_TIE_FRACTION: f64 = 0.02;
@@ -714,8 +722,7 @@ pub const NEAR_TIE_FRACTION: f64 = 0.02;
 /// cases: the label study's averages with its 1st and 6th subject as
 /// template agree at Dice 0.881; the 27-case study's medoid leads by 0.4 %).
 pub fn near_tie(ids: &[&str], sums: &[f64], fraction: f64) -> Option<String> {
-    let mut order: Vec<usize> = (0..sums.len()).collect();
-    order.sort_by(|&a, &b| sums[a].total_cmp(&sums[b]).then(a.cmp(&b)));
+    let order = by_sum(sums);
     let (&best, &next) = (order.first()?, order.get(1)?);
     let gap = (sums[next] - sums[best]) / sums[best];
     (gap < fraction).then(|| {
@@ -737,14 +744,8 @@ pub fn near_tie(ids: &[&str], sums: &[f64], fraction: f64) -> Option<String> {
 /// choice can be close: in the label study of the 9 NasalSeg cases with a
 /// CT the four best sums lie within 5 % of each other.
 fn template_choice_table(o: &AverageOutcome) -> Table {
-    let mut order: Vec<usize> = (0..o.prepared.len()).collect();
-    order.sort_by(|&a, &b| {
-        o.distance_sums[a]
-            .total_cmp(&o.distance_sums[b])
-            .then(a.cmp(&b))
-    });
-    let mut rank = vec![0i64; order.len()];
-    for (r, &k) in order.iter().enumerate() {
+    let mut rank = vec![0i64; o.distance_sums.len()];
+    for (r, &k) in by_sum(&o.distance_sums).iter().enumerate() {
         rank[k] = r as i64 + 1;
     }
     Table::new("template_choice")

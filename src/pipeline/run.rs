@@ -25,9 +25,10 @@
 //! rerun of an unchanged study copies the same bytes again and computes
 //! nothing. A failure of csa, export or shape is reported (summary,
 //! `run.json`) and the run goes on (the `run` and `demo` commands then
-//! exit with an error naming it, [`crate::cli::run::no_failed_stage`]); without an average there is nothing to
-//! go on with, so fewer than two prepared subjects, or a failed average, is
-//! an error (listing every subject's reason).
+//! exit with an error naming it, [`crate::cli::run::no_failed_stage`]);
+//! without an average there is nothing to go on with, so fewer than two
+//! prepared subjects, or a failed average, is an error (listing every
+//! subject's reason).
 //!
 //! **Map and reduce** (`rhinomorph map`, `rhinomorph reduce`; issue 13):
 //! the same stage functions one at a time, for a workflow engine that
