@@ -277,19 +277,14 @@ fn a_failed_population_stage_writes_the_report_and_exits_with_an_error() {
 /// their one distance): the warning reaches `run.json` and the report.
 /// (Two subjects are also too few for the shape stage, which fails alone.)
 #[test]
-fn a_tied_medoid_is_warned_of_in_run_json_and_the_report() {
+fn a_tied_medoid_is_warned_of_and_too_few_subjects_skip_the_shape_stage() {
     let dir = tempfile::tempdir().unwrap();
     phantom_data(dir.path());
     let (o, out) = run_phantom_study(dir.path(), "out", COARSE_SURFACE, &["S001", "S002"]);
-    // Two subjects are too few for the shape statistics: that stage alone fails.
+    // Two subjects are too few for the shape statistics: that stage is
+    // skipped with its reason (a warning), and the run succeeds.
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success(), "{err}");
-    assert!(
-        err.contains("1 stage(s) failed")
-            && err.contains("shape: FAILED")
-            && err.contains("at least 3"),
-        "{err}"
-    );
+    assert!(o.status.success(), "{err}");
     let run: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
     let warnings: Vec<&str> = run["warnings"]
@@ -303,6 +298,20 @@ fn a_tied_medoid_is_warned_of_in_run_json_and_the_report() {
         .find(|w| w.contains("template: the medoid S001") && w.contains("leads S002"))
         .unwrap_or_else(|| panic!("no near-tie warning in {warnings:?}"));
     assert!(tie.contains("by only 0.0 %"), "{tie}");
+    let skip = warnings
+        .iter()
+        .find(|w| w.starts_with("shape: skipped"))
+        .unwrap_or_else(|| panic!("no skipped-shape warning in {warnings:?}"));
+    assert!(skip.contains("at least 3 specimens, got 2"), "{skip}");
+    let shape = run["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["stage"] == "shape")
+        .expect("run.json records the shape stage");
+    assert_eq!(shape["failed"], 0, "{shape}");
+    assert!(!out.join("tables/anova.csv").exists());
     let html = std::fs::read_to_string(out.join("index.html")).unwrap();
     assert!(html.contains("leads S002"), "the report shows the warning");
+    assert!(html.contains("shape: skipped"), "the report shows the skip");
 }

@@ -10,6 +10,7 @@ if ! ldconfig -p | grep -q 'libopenblas\.so '; then
   SUDO=""; [ "$(id -u)" = 0 ] || SUDO=sudo
   $SUDO apt-get update -qq
   $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libopenblas-dev >/dev/null
+  $SUDO apt-get clean  # drop the downloaded .deb files (disk on a small CI machine)
 fi
 lap "apt-get (libopenblas-dev)"
 cargo test --release --features lapack --test pca_lapack -- --nocapture

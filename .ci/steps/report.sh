@@ -20,6 +20,7 @@ if ! command -v chromium >/dev/null; then
   SUDO=""; [ "$(id -u)" = 0 ] || SUDO=sudo
   $SUDO apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq chromium >/dev/null
+  $SUDO apt-get clean  # drop the downloaded .deb files (disk on a small CI machine)
 fi
 lap "apt (chromium)"
 mkdir -p "$work"

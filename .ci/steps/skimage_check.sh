@@ -4,5 +4,5 @@
 set -euo pipefail
 venv=target/ci-venv
 [ -x "$venv/bin/python" ] || python3 -m venv "$venv"
-"$venv/bin/pip" install -q "scikit-image==0.26.*"
+"$venv/bin/pip" install -q --no-cache-dir "scikit-image==0.26.*"
 "$venv/bin/python" analyses/ci/skimage_check.py --bin target/release/rhinomorph --work target/ci-skimage

@@ -15,7 +15,7 @@ lap() { echo "--- $1: $(( $(date +%s) - t0 )) s"; }
 bin=$PWD/target/release/rhinomorph
 work=target/ci-snakemake
 venv=target/ci-snakemake-venv
-[ -x "$venv/bin/snakemake" ] || { python3 -m venv "$venv" && "$venv/bin/pip" install -q snakemake; }
+[ -x "$venv/bin/snakemake" ] || { python3 -m venv "$venv" && "$venv/bin/pip" install -q --no-cache-dir snakemake; }
 "$venv/bin/snakemake" --version
 lap "pip (snakemake)"
 rm -rf "$work"

@@ -13,7 +13,7 @@ bin=target/release/rhinomorph
 work=target/ci-surface
 venv=target/ci-venv
 [ -x "$venv/bin/python" ] || python3 -m venv "$venv"
-"$venv/bin/pip" install -q pymeshlab pynrrd "scikit-image==0.26.*"
+"$venv/bin/pip" install -q --no-cache-dir pymeshlab pynrrd "scikit-image==0.26.*"
 lap "pip (pymeshlab, pynrrd, scikit-image)"
 npm install --silent --no-audit --no-fund --prefix target/ci-npm gltf-validator@2.0.0-dev.3.10 >/dev/null
 lap "npm (gltf-validator)"
@@ -21,6 +21,7 @@ if ! command -v snappyHexMesh >/dev/null; then
   SUDO=""; [ "$(id -u)" = 0 ] || SUDO=sudo
   $SUDO apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq openfoam >/dev/null
+  $SUDO apt-get clean  # drop the downloaded .deb files (disk on a small CI machine)
 fi
 # Debian's OpenFOAM puts its commands on PATH; its environment (FOAM_*) is
 # set by /usr/share/openfoam/etc/bashrc when present.

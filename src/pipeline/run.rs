@@ -25,7 +25,9 @@
 //! rerun of an unchanged study copies the same bytes again and computes
 //! nothing. A failure of csa, export or shape is reported (summary,
 //! `run.json`) and the run goes on (the `run` and `demo` commands then
-//! exit with an error naming it, [`crate::cli::run::no_failed_stage`]);
+//! exit with an error naming it, [`crate::cli::run::no_failed_stage`]),
+//! except that shape statistics on fewer than 3 subjects are skipped (a
+//! warning, not a failure: the study is too small, not broken);
 //! without an average there is nothing to go on with, so fewer than two
 //! prepared subjects, or a failed average, is an error (listing every
 //! subject's reason).
@@ -820,6 +822,9 @@ impl Runner<'_> {
         if entry.is_none() && (self.target != Target::Run || stage == Stage::Average) {
             bail!("study `{}`: {}", self.study.name, s.summary);
         }
+        if entry.is_none() && s.failed == 0 {
+            self.rec.warnings.push(s.summary.clone()); // skipped
+        }
         self.rec.timings.push(timing(stage.name(), secs));
         self.say(s);
         if let Some((e, _)) = entry.as_ref().filter(|_| self.copies(stage)) {
@@ -1158,6 +1163,13 @@ fn population_stage(
             rec.summary = format!("{stage}: {how}{corrupt}; {body} ({secs:.1} s)");
             Some((Some((e, info)), rec, secs))
         }
+        Err(e) if too_few_specimens(&e) => {
+            // Not a fault of the data: a study this small has no shape
+            // statistics. Skipped, with the reason, and the run goes on.
+            rec.summary = format!("{stage}: skipped{corrupt}: {e:#} ({secs:.1} s)");
+            tracing::warn!("{}", rec.summary);
+            Some((None, rec, secs))
+        }
         Err(e) => {
             rec.failed = 1;
             rec.summary = format!("{stage}: FAILED{corrupt}: {e:#} ({secs:.1} s)");
@@ -1165,6 +1177,17 @@ fn population_stage(
             Some((None, rec, secs))
         }
     }
+}
+
+/// Whether `e` says the study has too few subjects for a statistic (the
+/// shape stage on fewer than 3): that stage is skipped, not failed.
+fn too_few_specimens(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        matches!(
+            c.downcast_ref::<crate::shape::ShapeError>(),
+            Some(crate::shape::ShapeError::TooFewSpecimens { .. })
+        )
+    })
 }
 
 /// The outcome of one subject's prepare stage.
