@@ -67,6 +67,59 @@ pub fn write_bytes(path: &Path, bytes: &[u8]) -> FileResult<()> {
     write_with(path, |w| w.write_all(bytes))
 }
 
+/// Puts the file `src` at `dest` atomically, as a hard link when `src` and
+/// `dest` share a file system (no second copy of the bytes on disk) and
+/// otherwise as a copy. `src` must never be written in place afterwards
+/// (every writer here replaces files by renaming, which leaves a linked
+/// twin untouched).
+pub fn link_or_copy(src: &Path, dest: &Path) -> FileResult<()> {
+    let dir = match dest.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    std::fs::create_dir_all(dir).map_err(|e| FileError::new(dest, e))?;
+    if same_file(src, dest) {
+        // Already linked (a rerun): renaming a link onto its twin would do
+        // nothing and leave the temporary link behind.
+        return Ok(());
+    }
+    let name = dest
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let linked = tempfile::Builder::new()
+        .prefix(&format!(".{name}."))
+        .suffix(".tmp")
+        .make_in(dir, |tmp| std::fs::hard_link(src, tmp));
+    match linked {
+        Ok(tmp) => tmp
+            .persist(dest)
+            .map(|_| ())
+            .map_err(|e| FileError::new(dest, Problem::Io(e.error))),
+        Err(_) => {
+            let bytes = std::fs::read(src).map_err(|e| FileError::new(src, e))?;
+            write_bytes(dest, &bytes)
+        }
+    }
+}
+
+/// Whether `a` and `b` name the same file (one inode on one device).
+fn same_file(a: &Path, b: &Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        match (std::fs::metadata(a), std::fs::metadata(b)) {
+            (Ok(x), Ok(y)) => x.dev() == y.dev() && x.ino() == y.ino(),
+            _ => false,
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = (a, b);
+        false
+    }
+}
+
 /// Calls `fill` on a temporary file beside `path`, then renames it to `path`.
 /// On error the temporary file is removed and `path` is left untouched.
 pub fn write_with<F>(path: &Path, fill: F) -> FileResult<()>
@@ -103,6 +156,31 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_linked_file_survives_its_twin_being_replaced() {
+        let dir = tempfile::tempdir().unwrap();
+        let src = dir.path().join("cache/a.bin");
+        write_bytes(&src, b"cached bytes").unwrap();
+        let dest = dir.path().join("out/sub/a.bin");
+        link_or_copy(&src, &dest).unwrap();
+        assert_eq!(std::fs::read(&dest).unwrap(), b"cached bytes");
+        // Replacing the output (as every writer here does) leaves the cache.
+        write_bytes(&dest, b"new").unwrap();
+        assert_eq!(std::fs::read(&src).unwrap(), b"cached bytes");
+        // Again over an existing file, then over its own link (a rerun):
+        // no temporaries left behind.
+        link_or_copy(&src, &dest).unwrap();
+        link_or_copy(&src, &dest).unwrap();
+        assert_eq!(std::fs::read(&dest).unwrap(), b"cached bytes");
+        assert_eq!(remove_stale(dir.path()), 0);
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::MetadataExt;
+            let (a, b) = (src.metadata().unwrap(), dest.metadata().unwrap());
+            assert_eq!((a.dev(), a.ino()), (b.dev(), b.ino()), "a hard link");
+        }
+    }
 
     #[test]
     fn failed_write_leaves_no_file_and_no_temporary() {

@@ -119,20 +119,36 @@ impl Entry {
     }
 
     /// Copies every file of the entry into `dest` (same relative paths),
-    /// each atomically. `skip` filters out files by relative path.
+    /// each atomically. `skip` filters out files by relative path. Files of
+    /// [`LINK_MIN_BYTES`] or more (meshes, stacks) are hard-linked where the
+    /// file system allows: an entry's files are never written again, and a
+    /// twin edited in place is caught by the checksum on the next lookup.
     pub fn copy_into(&self, dest: &Path, skip: impl Fn(&str) -> bool) -> anyhow::Result<()> {
         for f in &self.files {
             if skip(&f.path) {
                 continue;
             }
-            let bytes = std::fs::read(self.dir.join(&f.path)).with_context(|| {
-                format!("reading cache file {}", self.dir.join(&f.path).display())
-            })?;
+            let src = self.dir.join(&f.path);
+            let size = std::fs::metadata(&src)
+                .with_context(|| format!("reading cache file {}", src.display()))?
+                .len();
+            if size >= LINK_MIN_BYTES {
+                atomic::link_or_copy(&src, &dest.join(&f.path))?;
+                continue;
+            }
+            let bytes = std::fs::read(&src)
+                .with_context(|| format!("reading cache file {}", src.display()))?;
             atomic::write_bytes(&dest.join(&f.path), &bytes)?;
         }
         Ok(())
     }
 }
+
+/// Size from which [`Entry::copy_into`] links instead of copying (1 MiB):
+/// the meshes of a real study are hundreds of MB, kept once on disk
+/// instead of twice; small tables are copied, so editing one in place
+/// never touches the cache.
+pub const LINK_MIN_BYTES: u64 = 1 << 20;
 
 /// What a lookup found.
 #[derive(Debug)]
