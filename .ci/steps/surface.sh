@@ -33,6 +33,10 @@ test -s target/ci-demo/meshes/average.glb || { echo "target/ci-demo/meshes/avera
 rm -rf "$work"
 for id in P001 P044; do
   "$bin" -q export analyses/ci/surface_real.toml --subject "$id" --out "$work" --json > "$work.$id.json"
+  # Only the glTF and the stack of a subject are checked below (the OpenFOAM
+  # case checked is the demo's): its ASCII STLs (~220 MB) go, for the disk
+  # of a small CI machine (one run ran out of it here).
+  rm -rf "$work/meshes/${id}_openfoam" "$work/meshes/${id}_multisolid.stl"
 done
 lap "export of 2 real subjects"
 mkdir -p "$work/demo100k/stacks"
