@@ -363,18 +363,24 @@ fn glb_and_stl_read_back_with_the_same_vertices_bounds_and_triangles() {
     .unwrap();
     assert!(multi.topology().closed);
     assert_eq!(multi.faces().len(), m.faces().len());
-    // OpenFOAM case: one STL per patch in metres, one solid each, together
-    // the closed surface (the rims shared).
+    // OpenFOAM case: one binary STL per patch in metres, together the closed
+    // surface (the rims shared).
     assert!(!o.openfoam.join("constant/triSurface/airway.stl").exists());
-    let mut all = String::new();
+    let mut records = Vec::new();
     let mut total = 0;
     for patch in Patch::ALL {
         let path = o
             .openfoam
             .join(format!("constant/triSurface/{}.stl", patch.name()));
-        let text = std::fs::read_to_string(&path).unwrap();
-        assert!(text.starts_with(&format!("solid {}\n", patch.name())));
-        assert_eq!(text.matches("endsolid").count(), 1);
+        let bytes = std::fs::read(&path).unwrap();
+        assert!(!bytes.starts_with(b"solid"), "binary, not ASCII");
+        let title = String::from_utf8_lossy(&bytes[..80]).into_owned();
+        assert!(
+            title.contains(&format!("patch {} (m)", patch.name())),
+            "{title}"
+        );
+        let n = u32::from_le_bytes(bytes[80..84].try_into().unwrap()) as usize;
+        assert_eq!(bytes.len(), 84 + 50 * n);
         let f = read_mesh(
             &path,
             &MeshReadOptions {
@@ -383,12 +389,16 @@ fn glb_and_stl_read_back_with_the_same_vertices_bounds_and_triangles() {
             },
         )
         .unwrap();
-        assert_eq!(f.faces().len(), o.surface.patch_faces(patch).len());
-        total += f.faces().len();
-        all.push_str(&text);
+        assert_eq!(f.faces().len(), n);
+        assert_eq!(n, o.surface.patch_faces(patch).len());
+        total += n;
+        records.extend_from_slice(&bytes[84..]);
     }
     assert_eq!(total, m.faces().len());
     let joined = dir.path().join("joined.stl");
+    let mut all = vec![b' '; 80];
+    all.extend_from_slice(&(total as u32).to_le_bytes());
+    all.extend_from_slice(&records);
     std::fs::write(&joined, all).unwrap();
     let f = read_mesh(
         &joined,
@@ -824,10 +834,8 @@ fn export_cli_decimates_and_removes_handles_with_the_numbers_in_json_and_gltf_ex
             "meshes/average_openfoam/constant/triSurface/{}.stl",
             p.name()
         ));
-        total += std::fs::read_to_string(f)
-            .unwrap()
-            .matches("endfacet")
-            .count() as u64;
+        let bytes = std::fs::read(f).unwrap();
+        total += u64::from(u32::from_le_bytes(bytes[80..84].try_into().unwrap()));
     }
     assert_eq!(total, n);
 }

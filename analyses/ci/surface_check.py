@@ -18,9 +18,9 @@ For every case (a folder with meshes/NAME.glb and the stack it was made from):
     cross-section there (pixel components of the cut slice, side by majority
     class 1 = right / 2 = left, otherwise the sign of x);
   * the glTF validator (node script gltf_validate.js) reports no errors;
-  * optionally, OpenFOAM on one case: constant/triSurface holds one STL per
-    patch (wall.stl, inlet_right.stl, inlet_left.stl, outlet.stl, one solid
-    each, in metres) and snappyHexMeshDict names each as a geometry; then
+  * optionally, OpenFOAM on one case: constant/triSurface holds one binary
+    STL per patch (wall.stl, inlet_right.stl, inlet_left.stl, outlet.stl,
+    the header naming the patch, in metres) and snappyHexMeshDict names each as a geometry; then
     blockMesh, snappyHexMesh -overwrite, checkMesh says `Mesh OK.`, and
     constant/polyMesh/boundary holds the four patches with non-zero faces.
 Prints one line of numbers per check; exits 1 when any check fails.
@@ -276,11 +276,15 @@ def run_openfoam(case, work, results):
     check(stls == sorted(p + ".stl" for p in PATCHES), f"triSurface files {stls}")
     snappy = open(os.path.join(dst, "system", "snappyHexMeshDict")).read()
     for p in PATCHES:
-        text = open(os.path.join(tri, p + ".stl")).read()
-        solids = re.findall(r"^solid (\S+)", text, re.M)
-        xyz = np.array([list(map(float, l.split()[1:4])) for l in text.splitlines() if l.strip().startswith("vertex")])
-        r[p + "_stl_triangles"] = len(xyz) // 3
-        check(solids == [p] and len(xyz) > 0 and np.abs(xyz).max() < 1.0, f"{p}.stl: solids {solids}, {len(xyz) // 3} triangles, max |coordinate| {np.abs(xyz).max():.4f} m")
+        # Binary STL: 80-byte header naming the patch, count, 50 bytes per triangle.
+        raw = open(os.path.join(tri, p + ".stl"), "rb").read()
+        n = int(np.frombuffer(raw[80:84], "<u4")[0])
+        title = raw[:80].decode("ascii", "replace").strip()
+        ok_size = len(raw) == 84 + 50 * n and not raw.startswith(b"solid")
+        rec = np.frombuffer(raw[84:84 + 50 * n], dtype=[("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")])
+        xyz = rec["v"].reshape(-1, 3).astype(float)
+        r[p + "_stl_triangles"] = n
+        check(ok_size and f"patch {p} (m)" in title and n > 0 and np.abs(xyz).max() < 1.0, f"{p}.stl: binary ({title!r}), {n} triangles, max |coordinate| {np.abs(xyz).max():.4f} m")
         check(re.search(re.escape(p) + r"\.stl\s*\{\s*type triSurfaceMesh;\s*name " + re.escape(p) + ";", snappy) is not None, f"snappyHexMeshDict geometry {p}.stl")
     for cmd in (["blockMesh"], ["snappyHexMesh", "-overwrite"], ["checkMesh"]):
         t0 = time.time()

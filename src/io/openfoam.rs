@@ -1,6 +1,6 @@
 //! An OpenFOAM case for meshing a closed, patched surface with
 //! `snappyHexMesh` (written, not run): `constant/triSurface/NAME.stl`, one
-//! ASCII STL in metres per patch (`wall.stl`, `inlet_right.stl`,
+//! binary STL in metres per patch (`wall.stl`, `inlet_right.stl`,
 //! `inlet_left.stl`, `outlet.stl`; together the closed surface, sharing
 //! their rim vertices), `system/blockMeshDict` (a background box around
 //! the surface), `system/snappyHexMeshDict` (castellation + snapping, no
@@ -40,9 +40,10 @@ fn header(class: &str, object: &str, location: &str) -> String {
 }
 
 /// The case's files: (path relative to the case folder, contents).
-/// `patch_stls` holds one ASCII STL in metres per patch of `spec.patches`
-/// (in the same order), written as `constant/triSurface/NAME.stl`.
-pub fn case_files(spec: &CaseSpec, patch_stls: Vec<String>) -> Vec<(String, String)> {
+/// `patch_stls` holds one STL in metres per patch of `spec.patches` (in the
+/// same order; binary, which OpenFOAM's `triSurfaceMesh` reads as well as
+/// ASCII), written as `constant/triSurface/NAME.stl`.
+pub fn case_files(spec: &CaseSpec, patch_stls: Vec<Vec<u8>>) -> Vec<(String, Vec<u8>)> {
     assert_eq!(
         patch_stls.len(),
         spec.patches.len(),
@@ -137,20 +138,23 @@ snappyHexMesh -overwrite > log.snappyHexMesh 2>&1 || { echo 'snappyHexMesh faile
 checkMesh > log.checkMesh 2>&1\n\
 grep -q 'Mesh OK.' log.checkMesh && echo 'Mesh OK.' || { echo 'checkMesh found problems (log.checkMesh)'; exit 1; }\n"
         .to_string();
-    let mut files: Vec<(String, String)> = spec
+    let mut files: Vec<(String, Vec<u8>)> = spec
         .patches
         .iter()
         .zip(patch_stls)
         .map(|((name, _), stl)| (format!("constant/triSurface/{name}.stl"), stl))
         .collect();
-    files.extend([
-        ("system/blockMeshDict".to_string(), block),
-        ("system/snappyHexMeshDict".to_string(), snappy),
-        ("system/controlDict".to_string(), control),
-        ("system/fvSchemes".to_string(), schemes),
-        ("system/fvSolution".to_string(), solution),
-        ("Allrun".to_string(), allrun),
-    ]);
+    files.extend(
+        [
+            ("system/blockMeshDict", block),
+            ("system/snappyHexMeshDict", snappy),
+            ("system/controlDict", control),
+            ("system/fvSchemes", schemes),
+            ("system/fvSolution", solution),
+            ("Allrun", allrun),
+        ]
+        .map(|(path, text)| (path.to_string(), text.into_bytes())),
+    );
     files
 }
 
@@ -170,20 +174,19 @@ mod tests {
         };
         let files = case_files(
             &spec,
-            vec![
-                "solid wall\nendsolid wall\n".into(),
-                "solid outlet\nendsolid outlet\n".into(),
-            ],
+            vec![b"wall bytes".to_vec(), b"outlet bytes".to_vec()],
         );
         assert_eq!(files[0].0, "constant/triSurface/wall.stl");
         assert_eq!(files[1].0, "constant/triSurface/outlet.stl");
-        let block = &files[2].1;
+        assert_eq!(files[0].1, b"wall bytes");
+        let text = |i: usize| String::from_utf8(files[i].1.clone()).unwrap();
+        let block = &text(2);
         // x: (0.04 + 4·0.0015) / 0.0015 = 30.67 → 31 cells; y: 50.67 → 51; z: 44.
         assert!(
             block.contains("hex (0 1 2 3 4 5 6 7) (31 51 44)"),
             "{block}"
         );
-        let snappy = &files[3].1;
+        let snappy = &text(3);
         assert!(
             snappy
                 .contains("    wall.stl\n    {\n        type triSurfaceMesh;\n        name wall;")

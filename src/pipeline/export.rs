@@ -182,11 +182,16 @@ pub fn export(
         let scaled: Vec<[f64; 3]> = v.iter().map(|p| p.map(|c| c * scale)).collect();
         stl::encode_binary(&scaled, surface.mesh.faces())
     };
-    // One STL per patch (metres), each a single named solid (OpenFOAM).
-    let encode_foam = || -> Vec<String> {
+    // One binary STL per patch (metres) for OpenFOAM: a fifth of the ASCII
+    // size (the CT average's wall was 161 MB as ASCII); the patch is named
+    // by its `triSurfaceMesh` entry, and in the header.
+    let encode_foam = || -> Vec<Vec<u8>> {
+        let metres: Vec<[f64; 3]> = v.iter().map(|p| p.map(|c| c * 0.001)).collect();
         named
             .iter()
-            .map(|(n, f)| stl::encode_multisolid(v, &[(*n, f.clone())], 0.001))
+            .map(|(n, f)| {
+                stl::encode_binary_titled(&format!("rhinomorph patch {n} (m)"), &metres, f)
+            })
             .collect()
     };
     let (gltfs, (multi, (binary, foam_stls))) = rayon::join(encode_gltf, || {
@@ -236,8 +241,8 @@ pub fn export(
     )?;
     put(meshes.join(format!("{name}.stl")), &binary)?;
     put(meshes.join(format!("{name}_surface.json")), &report_json)?;
-    for (rel, text) in openfoam::case_files(&spec, foam_stls) {
-        put(case.join(rel), text.as_bytes())?;
+    for (rel, bytes) in openfoam::case_files(&spec, foam_stls) {
+        put(case.join(rel), &bytes)?;
     }
     #[cfg(unix)]
     {

@@ -138,10 +138,22 @@ pub(crate) fn append(a: &mut RawMesh, b: RawMesh) -> Result<(), Problem> {
 /// Encodes triangles as binary STL (for tests and exports): 80-byte header,
 /// little-endian count, 50 bytes per triangle with its unit normal.
 pub fn encode_binary(vertices: &[[f64; 3]], faces: &[[u32; 3]]) -> Vec<u8> {
+    encode_binary_titled("rhinomorph binary STL", vertices, faces)
+}
+
+/// [`encode_binary`] with `title` in the header (cut to 80 bytes; a title
+/// starting with `solid` is prefixed, since readers take that for ASCII).
+pub fn encode_binary_titled(title: &str, vertices: &[[f64; 3]], faces: &[[u32; 3]]) -> Vec<u8> {
     crate::io::finite::check_mesh("binary STL", vertices);
     let mut out = Vec::with_capacity(84 + 50 * faces.len());
     let mut header = [b' '; 80];
-    header[..20].copy_from_slice(b"rhinomorph binary ST");
+    let title = if title.starts_with("solid") {
+        format!("binary {title}")
+    } else {
+        title.to_string()
+    };
+    let t = &title.as_bytes()[..title.len().min(80)];
+    header[..t.len()].copy_from_slice(t);
     out.extend_from_slice(&header);
     out.extend_from_slice(&(faces.len() as u32).to_le_bytes());
     for t in faces {
