@@ -293,15 +293,17 @@ fn a_tied_medoid_is_warned_of_and_too_few_subjects_skip_the_shape_stage() {
         .iter()
         .filter_map(|w| w.as_str())
         .collect();
-    let tie = warnings
-        .iter()
-        .find(|w| w.contains("template: the medoid S001") && w.contains("leads S002"))
-        .unwrap_or_else(|| panic!("no near-tie warning in {warnings:?}"));
+    let warning = |what: &str, is: &dyn Fn(&str) -> bool| -> String {
+        let found = warnings.iter().find(|w| is(w));
+        found
+            .unwrap_or_else(|| panic!("no {what} warning in {warnings:?}"))
+            .to_string()
+    };
+    let tie = warning("near-tie", &|w| {
+        w.contains("template: the medoid S001") && w.contains("leads S002")
+    });
     assert!(tie.contains("by only 0.0 %"), "{tie}");
-    let skip = warnings
-        .iter()
-        .find(|w| w.starts_with("shape: skipped"))
-        .unwrap_or_else(|| panic!("no skipped-shape warning in {warnings:?}"));
+    let skip = warning("skipped-shape", &|w| w.starts_with("shape: skipped"));
     assert!(skip.contains("at least 3 specimens, got 2"), "{skip}");
     let shape = run["stages"]
         .as_array()
