@@ -94,6 +94,52 @@ pub fn sample(img: &SliceImage<'_>, p: [f64; 2]) -> u8 {
     best as u8
 }
 
+/// Which cells of the coarse lattice (`coarse[[a, b]]`: the mapped
+/// positions of the lattice nodes, mm) can sample a non-zero class of
+/// `img`: a cell's pixels interpolate its four corners bilinearly, so their
+/// positions lie within the corners' bounding box, and [`sample`] at `f`
+/// (pixel units) reads only pixels `⌊f⌋` and `⌊f⌋ + 1`. A cell whose box
+/// misses the non-zero pixels' box grown by one pixel (and a safety margin
+/// for rounding) samples only background. `None` when `img` is all
+/// background. Skipping those cells leaves the warp unchanged, bit for bit.
+fn live_cells(img: &SliceImage<'_>, coarse: &Array2<[f64; 2]>) -> Option<Array2<bool>> {
+    let (mut lo, mut hi) = ([usize::MAX; 2], [0usize; 2]);
+    for ((i, k), &c) in img.classes.indexed_iter() {
+        if c != 0 {
+            lo = [lo[0].min(i), lo[1].min(k)];
+            hi = [hi[0].max(i), hi[1].max(k)];
+        }
+    }
+    if lo[0] == usize::MAX {
+        return None;
+    }
+    const MARGIN_PX: f64 = 0.01;
+    let g = img.grid;
+    let (na, nb) = coarse.dim();
+    let cells = |n: usize| n.saturating_sub(1).max(1);
+    Some(Array2::from_shape_fn((cells(na), cells(nb)), |(a, b)| {
+        let (a1, b1) = ((a + 1).min(na - 1), (b + 1).min(nb - 1));
+        let (mut fmin, mut fmax) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for p in [
+            coarse[[a, b]],
+            coarse[[a1, b]],
+            coarse[[a, b1]],
+            coarse[[a1, b1]],
+        ] {
+            let f = [(p[0] - g.x0_mm) / g.pixel_mm, (p[1] - g.z0_mm) / g.pixel_mm];
+            for d in 0..2 {
+                fmin[d] = fmin[d].min(f[d]);
+                fmax[d] = fmax[d].max(f[d]);
+            }
+        }
+        // A non-finite corner makes every pixel of its cell non-finite, which
+        // samples background; `min`/`max` ignore NaN.
+        (0..2).all(|d| {
+            !(fmax[d] < lo[d] as f64 - 1.0 - MARGIN_PX || fmin[d] >= hi[d] as f64 + 1.0 + MARGIN_PX)
+        })
+    }))
+}
+
 /// Warps `img` onto `out`: output pixel `p` takes the class sampled at
 /// `map(p)`. The map is evaluated every `step` pixels (and at the last row
 /// and column) and bilinearly interpolated in between.
@@ -114,6 +160,9 @@ pub fn warp_classes(img: &SliceImage<'_>, out: &Grid, map: &Tps2, step: usize) -
     let coarse = Array2::from_shape_vec((xs.len(), zs.len()), map.apply_many(&nodes))
         .expect("one mapped node per grid node");
     let mut res = Array2::<u8>::zeros((out.nx, out.nz));
+    let Some(live) = live_cells(img, &coarse) else {
+        return res; // an empty image
+    };
     let mut ax = 0;
     for ix in 0..out.nx {
         while ax + 1 < xs.len() - 1 && xs[ax + 1] <= ix {
@@ -136,6 +185,9 @@ pub fn warp_classes(img: &SliceImage<'_>, out: &Grid, map: &Tps2, step: usize) -
             } else {
                 0.0
             };
+            if !live[[ax, bz]] {
+                continue; // maps off the image's classes: background
+            }
             let b1 = (bz + 1).min(zs.len() - 1);
             let a1 = (ax + 1).min(xs.len() - 1);
             let q = |d: usize| {
@@ -306,6 +358,63 @@ mod tests {
                 assert_eq!(w[[i, j]], img[[i + 2, j]], "at {i},{j}");
             }
         }
+    }
+
+    /// Cells that map off the image's classes are skipped: at step 1 the
+    /// warp still equals its definition, the class sampled at the mapped
+    /// position of every pixel, for a small blob under a bent map.
+    #[test]
+    fn skipping_cells_off_the_classes_leaves_the_warp_as_defined() {
+        let src = vec![
+            [-6.0, -6.0],
+            [6.0, -6.0],
+            [6.0, 6.0],
+            [-6.0, 6.0],
+            [1.0, 0.5],
+        ];
+        let dst = vec![
+            [-6.5, -5.2],
+            [6.4, -6.3],
+            [5.1, 6.6],
+            [-6.2, 5.7],
+            [2.2, -0.4],
+        ];
+        let map = Tps2::fit(&src, &dst, 0.0).unwrap();
+        let g = grid(61);
+        let img = Array2::from_shape_fn((61, 61), |(i, j)| {
+            let p = g.position(i as f64, j as f64);
+            let d2 = (p[0] - 2.0).powi(2) + (p[1] + 1.0).powi(2);
+            if d2 < 1.0 { 2 } else { u8::from(d2 < 2.5) }
+        });
+        let s = SliceImage {
+            classes: img.view(),
+            grid: g,
+        };
+        let warped = warp_classes(&s, &g, &map, 1);
+        let defined = Array2::from_shape_fn((61, 61), |(i, j)| {
+            sample(&s, map.apply(g.position(i as f64, j as f64)))
+        });
+        assert_eq!(warped, defined);
+        assert!(warped.iter().filter(|c| **c == 2).count() > 20);
+        // Most of the lattice is skipped (step 4: 16 x 16 cells).
+        let nodes: Vec<usize> = (0..61).step_by(4).collect();
+        let coarse = Array2::from_shape_fn((nodes.len(), nodes.len()), |(a, b)| {
+            map.apply(g.position(nodes[a] as f64, nodes[b] as f64))
+        });
+        let live = live_cells(&s, &coarse).unwrap();
+        let n_live = live.iter().filter(|l| **l).count();
+        assert!(
+            n_live > 0 && n_live * 4 < live.len(),
+            "{n_live} of {} live",
+            live.len()
+        );
+        let empty = Array2::<u8>::zeros((61, 61));
+        let e = SliceImage {
+            classes: empty.view(),
+            grid: g,
+        };
+        assert!(live_cells(&e, &coarse).is_none());
+        assert_eq!(warp_classes(&e, &g, &map, 4), empty);
     }
 
     #[test]

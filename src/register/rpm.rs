@@ -248,13 +248,21 @@ fn softassign(moved: &[[f64; 2]], target: &[[f64; 2]], t: f64, p: &RpmParams) ->
         val: Vec::new(),
     };
     mm.start.push(0);
+    let band = Band::new(target);
+    let mut near = Vec::new();
     for u in moved {
-        for (i, v) in target.iter().enumerate() {
+        let mut push = |i: usize| {
+            let v = target[i];
             let d2 = (u[0] - v[0]).powi(2) + (u[1] - v[1]).powi(2);
             if d2 < cut {
                 mm.col.push(i as u32);
                 mm.val.push((-d2 / (2.0 * t)).exp());
             }
+        };
+        if band.candidates(u, cut, &mut near) {
+            near.iter().for_each(|&i| push(i as usize));
+        } else {
+            (0..m).for_each(&mut push);
         }
         mm.start.push(mm.col.len());
     }
@@ -286,6 +294,59 @@ fn softassign(moved: &[[f64; 2]], target: &[[f64; 2]], t: f64, p: &RpmParams) ->
         }
     }
     mm
+}
+
+/// The target points sorted along the axis on which they spread more, to
+/// find the few within the softassign's cut-off of a point at low T without
+/// scanning them all.
+struct Band {
+    axis: usize,
+    /// (coordinate along `axis`, index), ascending.
+    sorted: Vec<(f64, u32)>,
+}
+
+impl Band {
+    fn new(target: &[[f64; 2]]) -> Self {
+        let spread = |d: usize| {
+            let (lo, hi) = target
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
+                    (l.min(p[d]), h.max(p[d]))
+                });
+            hi - lo
+        };
+        let axis = usize::from(spread(1) > spread(0));
+        let mut sorted: Vec<(f64, u32)> = target
+            .iter()
+            .enumerate()
+            .map(|(i, p)| (p[axis], i as u32))
+            .collect();
+        sorted.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        Self { axis, sorted }
+    }
+
+    /// Fills `out` with the indices, ascending, of the targets whose
+    /// coordinate along the axis lies within √cut of `u`'s (a superset of
+    /// those with squared distance < cut) and returns true; returns false
+    /// (scan them all) when that is more than half of them, or a coordinate
+    /// is not finite. Ascending order keeps the match matrix's entries, and
+    /// so its sums, identical to a full scan's.
+    fn candidates(&self, u: &[f64; 2], cut: f64, out: &mut Vec<u32>) -> bool {
+        let r = cut.sqrt() * (1.0 + 1e-9) + 1e-9;
+        let c = u[self.axis];
+        if !(c.is_finite() && r.is_finite()) {
+            return false;
+        }
+        let lo = self.sorted.partition_point(|p| p.0 < c - r);
+        let hi = self.sorted.partition_point(|p| p.0 <= c + r);
+        if 2 * (hi - lo) > self.sorted.len() {
+            return false;
+        }
+        out.clear();
+        out.extend(self.sorted[lo..hi].iter().map(|p| p.1));
+        out.sort_unstable();
+        true
+    }
 }
 
 /// Virtual targets and weights from a match matrix.
@@ -469,5 +530,75 @@ pub fn register(
         failure: None,
         fallback,
         deformation,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    /// The match matrix as a scan of every target point computes it.
+    fn full_scan(
+        moved: &[[f64; 2]],
+        target: &[[f64; 2]],
+        t: f64,
+    ) -> (Vec<usize>, Vec<u32>, Vec<f64>) {
+        let cut = 2.0 * t * 18.0;
+        let (mut start, mut col, mut val) = (vec![0], Vec::new(), Vec::new());
+        for u in moved {
+            for (i, v) in target.iter().enumerate() {
+                let d2 = (u[0] - v[0]).powi(2) + (u[1] - v[1]).powi(2);
+                if d2 < cut {
+                    col.push(i as u32);
+                    val.push((-d2 / (2.0 * t)).exp());
+                }
+            }
+            start.push(col.len());
+        }
+        (start, col, val)
+    }
+
+    /// The band search gives the entries of a full scan, in its order, so
+    /// the Sinkhorn sums and the match matrix are the same to the bit, from
+    /// the highest T (every pair within the cut-off) to the lowest.
+    #[test]
+    fn the_band_search_gives_the_full_scans_match_matrix_bit_for_bit() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut pts = |n: usize| -> Vec<[f64; 2]> {
+            (0..n)
+                .map(|_| [rng.random_range(-8.0..8.0), rng.random_range(-30.0..30.0)])
+                .collect()
+        };
+        let (moved, target) = (pts(150), pts(170));
+        let p = RpmParams::default();
+        let mut banded = 0;
+        for t in [16.0, 4.0, 1.0, 0.25, 0.0625] {
+            let band = Band::new(&target);
+            let mut near = Vec::new();
+            banded += moved
+                .iter()
+                .filter(|u| band.candidates(u, 36.0 * t, &mut near))
+                .count();
+            let (start, col, val) = full_scan(&moved, &target, t);
+            let got = softassign(
+                &moved,
+                &target,
+                t,
+                &RpmParams {
+                    sinkhorn_iterations: 0,
+                    ..p.clone()
+                },
+            );
+            assert_eq!((&got.start, &got.col), (&start, &col), "T = {t}");
+            assert!(
+                got.val
+                    .iter()
+                    .zip(&val)
+                    .all(|(a, b)| a.to_bits() == b.to_bits()),
+                "T = {t}"
+            );
+        }
+        assert!(banded > 150, "the band is used at low T ({banded} rows)");
     }
 }

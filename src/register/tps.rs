@@ -396,7 +396,16 @@ impl ControlBasis {
             vw[(a, 0)] = s * targets[a][0];
             vw[(a, 1)] = s * targets[a][1];
         }
-        let mut lhs = bw.tr_mul(&bw);
+        // (√W B)ᵀ(√W B) is symmetric: each dot product once, the same bits
+        // as `tr_mul` (whose entry (i, j) is column i · column j).
+        let mut lhs = DMatrix::zeros(k, k);
+        for j in 0..k {
+            for i in 0..=j {
+                let v = bw.column(i).dot(&bw.column(j));
+                lhs[(i, j)] = v;
+                lhs[(j, i)] = v;
+            }
+        }
         if lambda > 0.0 {
             lhs += self.inv.rows(0, k) * lambda;
         }
