@@ -238,8 +238,15 @@ impl Matches {
     }
 }
 
-/// Softassign with outliers and Sinkhorn normalisation (see the module docs).
-fn softassign(moved: &[[f64; 2]], target: &[[f64; 2]], t: f64, p: &RpmParams) -> Matches {
+/// Softassign with outliers and Sinkhorn normalisation (see the module docs);
+/// `band` is [`Band::new`] of `target`, built once per registration.
+fn softassign(
+    moved: &[[f64; 2]],
+    target: &[[f64; 2]],
+    band: &Band,
+    t: f64,
+    p: &RpmParams,
+) -> Matches {
     let (n, m) = (moved.len(), target.len());
     let cut = 2.0 * t * 18.0;
     let mut mm = Matches {
@@ -248,7 +255,6 @@ fn softassign(moved: &[[f64; 2]], target: &[[f64; 2]], t: f64, p: &RpmParams) ->
         val: Vec::new(),
     };
     mm.start.push(0);
-    let band = Band::new(target);
     let mut near = Vec::new();
     for u in moved {
         let mut push = |i: usize| {
@@ -442,6 +448,7 @@ pub fn register(
         return fail("target has non-finite points".into());
     }
     let n = template.points.len();
+    let band = Band::new(target);
     let mut y = points_matrix(&control);
     let mut moved = template.points.clone();
     let mut iterations = 0;
@@ -454,7 +461,7 @@ pub fn register(
             let at_final = t <= params.t_final_mm2 * (1.0 + 1e-12);
             let reps = if at_final { 1 } else { params.iterations_per_t };
             for _ in 0..reps {
-                let mat = softassign(&moved, target, t, params);
+                let mat = softassign(&moved, target, &band, t, params);
                 let (v, w) = virtual_targets(&mat, target, n);
                 let (new_y, new_moved) = match deformation {
                     Deformation::Tps { lambda } => {
@@ -504,7 +511,8 @@ pub fn register(
             t = (t * params.anneal_rate).max(params.t_final_mm2);
         }
     }
-    let last = last.unwrap_or_else(|| softassign(&moved, target, params.t_final_mm2, params));
+    let last =
+        last.unwrap_or_else(|| softassign(&moved, target, &band, params.t_final_mm2, params));
     let correspondence = (0..n)
         .map(|a| {
             let (cols, vals) = last.row(a);
@@ -573,8 +581,8 @@ mod tests {
         let (moved, target) = (pts(150), pts(170));
         let p = RpmParams::default();
         let mut banded = 0;
+        let band = Band::new(&target);
         for t in [16.0, 4.0, 1.0, 0.25, 0.0625] {
-            let band = Band::new(&target);
             let mut near = Vec::new();
             banded += moved
                 .iter()
@@ -584,6 +592,7 @@ mod tests {
             let got = softassign(
                 &moved,
                 &target,
+                &band,
                 t,
                 &RpmParams {
                     sinkhorn_iterations: 0,
