@@ -1,6 +1,6 @@
-//! `rhinomorph run` on 12 of the 27 real NasalSeg label cases
-//! (analyses/ci/nasalseg-dev12.toml; the full study is
-//! analyses/nasalseg-dev.toml): key numbers of the report, then a rerun
+//! `rhinomorph run analyses/nasalseg-dev.toml`, the whole study of the 27
+//! real NasalSeg label cases (λ = 0.1, 1, 10, 100, rigid and none; about
+//! 2 min 20 s cold on 2 cores): key numbers of the report, then a rerun
 //! that computes nothing and gives byte-identical tables, then corrupted
 //! cache entries that are detected and recomputed. One cold run serves the
 //! three checks (it is the expensive part).
@@ -48,24 +48,24 @@ fn csv_rows(p: &Path) -> Vec<BTreeMap<String, String>> {
 }
 
 #[test]
-fn run_on_twelve_real_cases_then_rerun_cached_then_corrupt_cache() {
+fn run_on_the_27_real_cases_then_rerun_cached_then_corrupt_cache() {
     if common::shared("data/nasalseg/labels/P001_seg.nrrd").is_none() {
         return;
     }
-    let study = Path::new(env!("CARGO_MANIFEST_DIR")).join("analyses/ci/nasalseg-dev12.toml");
+    let study = Path::new(env!("CARGO_MANIFEST_DIR")).join("analyses/nasalseg-dev.toml");
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
     let t = std::time::Instant::now();
     let cold = run(&study, &out);
     println!("cold run {:.1} s:\n{cold}", t.elapsed().as_secs_f64());
     assert!(
-        cold.contains("prepare: 12 subjects: 0 cached, 12 computed"),
+        cold.contains("prepare: 27 subjects: 0 cached, 27 computed"),
         "{cold}"
     );
 
     // (a) Key numbers. Every subject ok, or failed with a reason.
     let subjects = csv_rows(&out.join("tables/subjects.csv"));
-    assert_eq!(subjects.len(), 12);
+    assert_eq!(subjects.len(), 27);
     for s in &subjects {
         assert!(
             s["status"] == "ok" || (s["status"] == "failed" && !s["reason"].is_empty()),
@@ -77,7 +77,8 @@ fn run_on_twelve_real_cases_then_rerun_cached_then_corrupt_cache() {
         }
     }
     let ok = subjects.iter().filter(|s| s["status"] == "ok").count();
-    assert!(ok >= 10, "{ok} of 12 ok: {subjects:?}");
+    // All 27 are ok on this code; a new failure is a regression to look at.
+    assert!(ok >= 26, "{ok} of 27 ok: {subjects:?}");
     // The average's total CSA inside the population p10–p90 band at ≥ 90 %
     // of the positions of each side.
     let band = csv_rows(&out.join("tables/csa_band.csv"));
@@ -104,6 +105,16 @@ fn run_on_twelve_real_cases_then_rerun_cached_then_corrupt_cache() {
             "rigid" => e.1 = d,
             _ => {}
         }
+    }
+    let lambdas: std::collections::BTreeSet<String> = csv_rows(&out.join("tables/overlap.csv"))
+        .into_iter()
+        .map(|r| r["lambda"].clone())
+        .collect();
+    for l in ["0.1", "1", "10", "100", "rigid", "none"] {
+        assert!(
+            lambdas.contains(l),
+            "no overlap rows for λ = {l}: {lambdas:?}"
+        );
     }
     let cavity: Vec<(f64, f64)> = by
         .iter()
@@ -138,7 +149,7 @@ fn run_on_twelve_real_cases_then_rerun_cached_then_corrupt_cache() {
     }
     let rj: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap();
-    assert_eq!(rj["inputs"].as_array().unwrap().len(), 12);
+    assert_eq!(rj["inputs"].as_array().unwrap().len(), 27);
     assert_eq!(rj["inputs"][0]["sha256"].as_str().unwrap().len(), 64);
     assert_eq!(rj["seed"], 2016);
     let stages: Vec<&str> = rj["stages"]
@@ -155,7 +166,7 @@ fn run_on_twelve_real_cases_then_rerun_cached_then_corrupt_cache() {
     let warm = run(&study, &out);
     println!("warm run:\n{warm}");
     assert!(
-        warm.contains("prepare: 12 subjects: 12 cached, 0 computed"),
+        warm.contains("prepare: 27 subjects: 27 cached, 0 computed"),
         "{warm}"
     );
     for s in ["average", "csa", "export", "shape"] {
@@ -195,7 +206,7 @@ fn run_on_twelve_real_cases_then_rerun_cached_then_corrupt_cache() {
     let again = run(&study, &out);
     println!("after corruption:\n{again}");
     assert!(
-        again.contains("prepare: 12 subjects: 11 cached, 1 computed, 0 failed, 1 corrupt"),
+        again.contains("prepare: 27 subjects: 26 cached, 1 computed, 0 failed, 1 corrupt"),
         "{again}"
     );
     assert!(
