@@ -161,6 +161,21 @@ fn run_on_the_27_real_cases_then_rerun_cached_then_corrupt_cache() {
     assert_eq!(stages, ["prepare", "average", "csa", "export", "shape"]);
     assert_eq!(rj["params"]["stages"]["register"]["lambda"], 10.0);
 
+    // `compare` of the real average with itself: every region agrees at 1
+    // and moving it along y only lowers the Dice.
+    let o = common::bin()
+        .args(["compare", "--json"])
+        .arg(&out)
+        .arg(out.join("stacks/average.nrrd"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let c: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for r in c["regions"].as_array().unwrap() {
+        assert_eq!(r["dice"].as_f64(), Some(1.0), "{r}");
+    }
+    assert_eq!(c["best_offset_mm"].as_f64(), Some(0.0));
+
     // (b) Rerun: nothing computed, every table byte-identical.
     let before = tables(&out);
     let warm = run(&study, &out);

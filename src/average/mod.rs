@@ -23,6 +23,7 @@
 //!   pairwise Dice `Σ c(c−1) / ((n−1) Σ c)`.
 
 pub mod agreement;
+pub mod compare;
 pub mod features;
 pub mod run;
 pub mod warp;

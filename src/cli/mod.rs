@@ -2,6 +2,7 @@
 //! subcommand. `src/main.rs` only parses, sets up logging and dispatches here.
 
 pub mod average;
+pub mod compare;
 pub mod csa;
 pub mod demo;
 pub mod export;
@@ -114,6 +115,10 @@ pub enum Command {
     /// glTF, multi-solid and binary STL with inlet/outlet/wall patches, and
     /// an OpenFOAM snappyHexMesh case.
     Export(export::ExportArgs),
+    /// How far the averages of two studies agree (say a CT study and the
+    /// label study of the same subjects): Dice per airway class, per slice,
+    /// and with one moved along y; tables and figures with --out DIR.
+    Compare(compare::CompareArgs),
     /// Give label maps the geometry (spacing, direction, origin) of the CT
     /// image of the same case; the voxels are kept. Reports only unless
     /// --out DIR or --in-place.
@@ -137,6 +142,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Average(a) => average::run(&cli.global, a),
         Command::Csa(a) => csa::run(&cli.global, a),
         Command::Export(a) => export::run(&cli.global, a),
+        Command::Compare(a) => compare::run(&cli.global, a),
         Command::FixHeaders(a) => fix_headers::run(&cli.global, a),
     }
 }

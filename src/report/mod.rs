@@ -2,6 +2,7 @@
 //! SVG + PNG) and the HTML index of a study output folder ([`index`]).
 
 pub mod atlas_gallery;
+pub mod compare_figure;
 pub mod csa_figure;
 pub mod feature_histogram;
 pub mod index;
