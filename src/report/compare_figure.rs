@@ -2,7 +2,9 @@
 //! airway's Dice and area along the airway, and a gallery of cross-sections
 //! with each pixel coloured by which of the two stacks holds it.
 
-use super::plot::{FONT, Figure, palette};
+use super::plot::{
+    FONT, Figure, draw_legend, draw_mesh, draw_scale_bar, draw_section, palette, title_band,
+};
 use crate::average::compare::StackComparison;
 use ndarray::Array2;
 use plotters::coord::Shift;
@@ -28,13 +30,7 @@ impl Figure for AgreementFigure<'_> {
         DB::ErrorType: 'static,
     {
         let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
-        let (top, rest) = root.split_vertically(60);
-        top.draw(&Text::new(
-            self.title.clone(),
-            (20, 18),
-            (FONT, 24).into_font().style(FontStyle::Bold),
-        ))
-        .map_err(e)?;
+        let rest = title_band(root, &self.title)?;
         let s = &self.comparison.slices;
         let y0 = s.first().map_or(0.0, |v| v.y_mm);
         let y1 = s.last().map_or(1.0, |v| v.y_mm).max(y0 + 1.0);
@@ -47,15 +43,7 @@ impl Figure for AgreementFigure<'_> {
             .y_label_area_size(70)
             .build_cartesian_2d(y0..y1, 0f64..1.0)
             .map_err(e)?;
-        chart
-            .configure_mesh()
-            .x_desc(x_desc)
-            .y_desc("Dice of the airway per slice")
-            .label_style((FONT, 15))
-            .axis_desc_style((FONT, 17))
-            .light_line_style(RGBColor(235, 235, 235))
-            .draw()
-            .map_err(e)?;
+        draw_mesh(&mut chart, x_desc, "Dice of the airway per slice")?;
         let style = ShapeStyle {
             color: BLACK.to_rgba(),
             filled: false,
@@ -96,14 +84,7 @@ impl Figure for AgreementFigure<'_> {
             .map_err(e)?
             .label(format!("whole airway: {total:.3}"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], dashed));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .label_font((FONT, 15))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(e)?;
+        draw_legend(&mut chart, SeriesLabelPosition::LowerRight)?;
 
         let amax = s
             .iter()
@@ -115,15 +96,7 @@ impl Figure for AgreementFigure<'_> {
             .y_label_area_size(70)
             .build_cartesian_2d(y0..y1, 0f64..amax * 1.05)
             .map_err(e)?;
-        chart
-            .configure_mesh()
-            .x_desc(x_desc)
-            .y_desc("airway area (mm², normalised frame)")
-            .label_style((FONT, 15))
-            .axis_desc_style((FONT, 17))
-            .light_line_style(RGBColor(235, 235, 235))
-            .draw()
-            .map_err(e)?;
+        draw_mesh(&mut chart, x_desc, "airway area (mm², normalised frame)")?;
         for (k, name) in self.names.iter().enumerate() {
             let style = ShapeStyle {
                 color: OVERLAY[k].to_rgba(),
@@ -140,14 +113,7 @@ impl Figure for AgreementFigure<'_> {
                 .label(name.clone())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .label_font((FONT, 15))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(e)?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
         Ok(())
     }
 }
@@ -225,7 +191,7 @@ impl Figure for OverlayGallery {
         let cols = self.per_row.max(1);
         for (p, (y_mm, dice, codes)) in self.panels.iter().enumerate() {
             let (nx, nz) = codes.dim();
-            let (sx, sz) = (nx as f64 / w as f64, nz as f64 / h as f64);
+            let sx = nx as f64 / w as f64;
             let x0 = 10 + (p % cols) as i32 * (w as i32 + 16);
             let y0 = 72 + (p / cols) as i32 * (h as i32 + 34);
             let caption = match dice {
@@ -235,34 +201,16 @@ impl Figure for OverlayGallery {
             root.draw(&Text::new(caption, (x0, y0), (FONT, 14).into_font()))
                 .map_err(e)?;
             let top = y0 + 20;
-            for px in 0..w {
-                for pz in 0..h {
-                    let ix = (((px as f64 + 0.5) * sx) as usize).min(nx - 1);
-                    let iz = nz - 1 - (((pz as f64 + 0.5) * sz) as usize).min(nz - 1);
-                    let c = codes[[ix, iz]];
-                    if c != 0 {
-                        root.draw_pixel(
-                            (x0 + px as i32, top + pz as i32),
-                            &OVERLAY[usize::from(c) - 1],
-                        )
-                        .map_err(e)?;
-                    }
-                }
-            }
+            draw_section(root, (x0, top), (w, h), (nx, nz), |ix, iz| {
+                let c = codes[[ix, iz]];
+                (c != 0).then(|| OVERLAY[usize::from(c) - 1])
+            })?;
             root.draw(&Rectangle::new(
                 [(x0, top), (x0 + w as i32, top + h as i32)],
                 RGBColor(180, 180, 180),
             ))
             .map_err(e)?;
-            let bar = (10.0 / self.pixel_mm / sx) as i32;
-            root.draw(&PathElement::new(
-                vec![
-                    (x0 + 6, top + h as i32 - 8),
-                    (x0 + 6 + bar, top + h as i32 - 8),
-                ],
-                BLACK.stroke_width(2),
-            ))
-            .map_err(e)?;
+            draw_scale_bar(root, (x0, top), h, (10.0 / self.pixel_mm / sx) as i32)?;
         }
         let (nx, nz) = self.panels.first().map_or((0, 0), |p| p.2.dim());
         let note = format!(

@@ -2,7 +2,7 @@
 //! pairwise Dice (top) and the Jaccard of all subjects (bottom) of the warped
 //! slice images, one curve per λ and for the `rigid` and `none` baselines.
 
-use super::plot::{FONT, Figure, palette};
+use super::plot::{Figure, draw_legend, draw_mesh, palette, title_band};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -36,13 +36,7 @@ impl Figure for OverlapFigure {
         DB::ErrorType: 'static,
     {
         let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
-        let (top, rest) = root.split_vertically(60);
-        top.draw(&Text::new(
-            self.title.clone(),
-            (20, 18),
-            (FONT, 24).into_font().style(FontStyle::Bold),
-        ))
-        .map_err(e)?;
+        let rest = title_band(root, &self.title)?;
         let panels = rest.split_evenly((2, 1));
         let (y0, y1) = self
             .curves
@@ -68,15 +62,11 @@ impl Figure for OverlapFigure {
                 .y_label_area_size(70)
                 .build_cartesian_2d(y0..y1, 0f64..1.0)
                 .map_err(e)?;
-            chart
-                .configure_mesh()
-                .x_desc("distance from AMS, y (mm, normalised frame: AMS–choana = 60 mm)")
-                .y_desc(name)
-                .label_style((FONT, 15))
-                .axis_desc_style((FONT, 17))
-                .light_line_style(RGBColor(235, 235, 235))
-                .draw()
-                .map_err(e)?;
+            draw_mesh(
+                &mut chart,
+                "distance from AMS, y (mm, normalised frame: AMS–choana = 60 mm)",
+                name,
+            )?;
             for (ci, c) in self.curves.iter().enumerate() {
                 let colour = match c.label.as_str() {
                     "none" => RGBColor(120, 120, 120),
@@ -100,14 +90,7 @@ impl Figure for OverlapFigure {
                 }
             }
             if pi == 0 {
-                chart
-                    .configure_series_labels()
-                    .position(SeriesLabelPosition::UpperRight)
-                    .label_font((FONT, 15))
-                    .background_style(WHITE.mix(0.85))
-                    .border_style(BLACK)
-                    .draw()
-                    .map_err(e)?;
+                draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
             }
         }
         Ok(())

@@ -99,3 +99,113 @@ pub fn write_png_rgb(path: &Path, width: u32, height: u32, rgb: &[u8]) -> FileRe
     .map_err(|e| FileError::new(path, Problem::Content(e.to_string())))?;
     atomic::write_bytes(path, &bytes)
 }
+
+/// A chart on f64 axes, as the line figures draw them.
+pub type LineChart<'a, DB> = ChartContext<
+    'a,
+    DB,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// Draws `title` bold in a 60 px band at the top of `root`; returns the rest.
+pub fn title_band<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+) -> Result<DrawingArea<DB, plotters::coord::Shift>, String>
+where
+    DB::ErrorType: 'static,
+{
+    let (top, rest) = root.split_vertically(60);
+    top.draw(&Text::new(
+        title.to_string(),
+        (20, 18),
+        (FONT, 24).into_font().style(FontStyle::Bold),
+    ))
+    .map_err(|e| e.to_string())?;
+    Ok(rest)
+}
+
+/// The house mesh: axis descriptions at 17 px, tick labels at 15 px, a light grid.
+pub fn draw_mesh<DB: DrawingBackend>(
+    chart: &mut LineChart<'_, DB>,
+    x_desc: &str,
+    y_desc: &str,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style((FONT, 15))
+        .axis_desc_style((FONT, 17))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(|e| e.to_string())
+}
+
+/// The house legend box (15 px labels on translucent white, black border) at `position`.
+pub fn draw_legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut LineChart<'a, DB>,
+    position: SeriesLabelPosition,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .configure_series_labels()
+        .position(position)
+        .label_font((FONT, 15))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| e.to_string())
+}
+
+/// Draws an `nx × nz` grid of cells into the `w × h` pixel box whose top
+/// left is `corner`, nearest neighbour, superior (large z) at the top;
+/// `colour(ix, iz)` gives a cell's colour, `None` leaves the background
+/// (which keeps an SVG small).
+pub fn draw_section<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    corner: (i32, i32),
+    (w, h): (u32, u32),
+    (nx, nz): (usize, usize),
+    colour: impl Fn(usize, usize) -> Option<RGBColor>,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let (sx, sz) = (nx as f64 / w as f64, nz as f64 / h as f64);
+    for px in 0..w {
+        for pz in 0..h {
+            let ix = (((px as f64 + 0.5) * sx) as usize).min(nx - 1);
+            let iz = nz - 1 - (((pz as f64 + 0.5) * sz) as usize).min(nz - 1);
+            if let Some(c) = colour(ix, iz) {
+                root.draw_pixel((corner.0 + px as i32, corner.1 + pz as i32), &c)
+                    .map_err(|e| e.to_string())?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// A scale bar `length_px` long in the lower left of a section panel
+/// (`corner`, height `h` px).
+pub fn draw_scale_bar<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    corner: (i32, i32),
+    h: u32,
+    length_px: i32,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let (x0, y) = (corner.0 + 4, corner.1 + h as i32 - 6);
+    root.draw(&PathElement::new(
+        vec![(x0, y), (x0 + length_px, y)],
+        BLACK.stroke_width(2),
+    ))
+    .map_err(|e| e.to_string())
+}

@@ -2,7 +2,7 @@
 //! coloured by class (right, left, nasopharynx, unsided air), each panel titled
 //! with its position along the airway, with a 10 mm scale bar.
 
-use super::plot::{FONT, Figure, palette};
+use super::plot::{FONT, Figure, draw_scale_bar, draw_section, palette};
 use crate::slice::SliceStack;
 use plotters::prelude::*;
 
@@ -80,7 +80,6 @@ impl Figure for StackSheet<'_> {
         let (w, h) = self.panel_px();
         let (nx, _, nz) = self.stack.classes.dim();
         let sx = nx as f64 / w as f64;
-        let sz = nz as f64 / h as f64;
         for (p, &i) in self.indices().iter().enumerate() {
             let col = (p % self.columns) as i32;
             let row = (p / self.columns) as i32;
@@ -99,28 +98,11 @@ impl Figure for StackSheet<'_> {
             ))
             .map_err(e)?;
             let s = self.stack.slice(i);
-            for px in 0..w {
-                for pz in 0..h {
-                    let ix = ((px as f64 + 0.5) * sx) as usize;
-                    // Superior (large z) at the top of the panel.
-                    let iz = nz - 1 - (((pz as f64 + 0.5) * sz) as usize).min(nz - 1);
-                    let c = s[[ix.min(nx - 1), iz]];
-                    if c != 0 {
-                        root.draw_pixel((x0 + px as i32, top + pz as i32), &class_colour(c))
-                            .map_err(e)?;
-                    }
-                }
-            }
+            draw_section(root, (x0, top), (w, h), (nx, nz), |ix, iz| {
+                (s[[ix, iz]] != 0).then(|| class_colour(s[[ix, iz]]))
+            })?;
             // 10 mm scale bar.
-            let bar = (10.0 / self.stack.pixel_mm / sx) as i32;
-            root.draw(&PathElement::new(
-                vec![
-                    (x0 + 4, top + h as i32 - 6),
-                    (x0 + 4 + bar, top + h as i32 - 6),
-                ],
-                BLACK.stroke_width(2),
-            ))
-            .map_err(e)?;
+            draw_scale_bar(root, (x0, top), h, (10.0 / self.stack.pixel_mm / sx) as i32)?;
         }
         let note = format!(
             "Coronal sections of the normalised frame (AMS at y = 0, choana at y = 60 mm); panels {:.0} × {:.0} mm, patient left on the right; bar = 10 mm",
