@@ -34,24 +34,27 @@
 //! template (`[template] subject = "P044"`): 0.848, so the CT landmarks are
 //! now the larger part of the gap; with the CT landmarks and template P044:
 //! 0.784 (before this session's mask steps: 0.765).
-//! Two full runs (164 s in release on this machine, session 8; 200 s in
-//! session 11), so ignored by default:
+//! Session 16: `rhinomorph compare` of the two gives airway 0.8018, right
+//! 0.755, left 0.737, nasopharynx 0.861, and 0.8144 with the label average
+//! read 1 mm earlier (both CT landmarks lie in front of the label ones).
+//!
+//! Two full runs (about 2 min 20 s on 2 cores). CI runs them and holds the
+//! agreement at its present 0.80 (a regression test of the CT path); the
+//! issue's 0.85 is the ignored test:
 //! `cargo test --release --test run_ct -- --ignored --nocapture`.
 
 mod common;
 
-use rhinomorph::pipeline::prepare::read_stack;
 use std::path::Path;
 
-#[test]
-#[ignore = "two full studies (~3 min); run with --ignored"]
-fn ct_average_agrees_with_the_label_average_of_the_same_cases() {
-    if common::shared("data/nasalseg/ct/P001_img.nrrd").is_none() {
-        return;
-    }
+/// Runs the CT study and the label study of the same 9 cases into a
+/// temporary folder and returns `rhinomorph compare`'s JSON of their
+/// averages (`None` without `../shared`).
+fn ct_and_label_studies_compared() -> Option<serde_json::Value> {
+    common::shared("data/nasalseg/ct/P001_img.nrrd")?;
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let dir = tempfile::tempdir().unwrap();
-    let mut stacks = Vec::new();
+    let mut outs = Vec::new();
     for (study, name) in [
         ("analyses/nasalseg-ct.toml", "ct"),
         ("analyses/ci/nasalseg-ct9-labels.toml", "labels"),
@@ -67,15 +70,50 @@ fn ct_average_agrees_with_the_label_average_of_the_same_cases() {
         let err = String::from_utf8_lossy(&o.stderr);
         println!("{study}:\n{err}");
         assert!(o.status.success(), "{err}");
-        println!(
-            "{}",
-            std::fs::read_to_string(out.join("tables/subjects.csv")).unwrap()
-        );
-        stacks.push(read_stack(&out.join("stacks/average.nrrd")).unwrap());
+        let subjects = std::fs::read_to_string(out.join("tables/subjects.csv")).unwrap();
+        println!("{subjects}");
+        // 9 subjects, every one ok.
+        assert_eq!(subjects.lines().count(), 10, "{subjects}");
+        assert_eq!(subjects.matches(",ok,").count(), 9, "{subjects}");
+        outs.push(out);
     }
-    assert!((stacks[0].pixel_mm - stacks[1].pixel_mm).abs() < 1e-9);
-    assert!((stacks[0].spacing_mm - stacks[1].spacing_mm).abs() < 1e-9);
-    let d = stacks[0].airway_dice(&stacks[1]);
-    println!("Dice of the CT and label averages' median masks: {d:.3}");
-    assert!(d >= 0.85, "Dice {d:.3}");
+    let o = common::bin()
+        .args(["compare", "--json"])
+        .args(&outs)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let c: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    println!("{}", serde_json::to_string_pretty(&c).unwrap());
+    Some(c)
+}
+
+fn airway_dice(c: &serde_json::Value) -> f64 {
+    assert_eq!(c["regions"][0]["region"], "airway");
+    c["regions"][0]["dice"].as_f64().unwrap()
+}
+
+#[test]
+fn ct_study_runs_and_keeps_its_agreement_with_the_label_study() {
+    let Some(c) = ct_and_label_studies_compared() else {
+        return;
+    };
+    let d = airway_dice(&c);
+    println!("Dice of the CT and label averages' median masks: {d:.4} (the issue's target 0.85)");
+    assert!(
+        d >= 0.80,
+        "Dice {d:.4} fell below the 0.80 of session 12–16"
+    );
+    // The studies' landmarks differ by about a slice along y, no more.
+    assert!(c["best_offset_mm"].as_f64().unwrap().abs() <= 2.0, "{c}");
+}
+
+#[test]
+#[ignore = "the issue's target, not met (0.802); two full studies (~2.5 min)"]
+fn ct_average_agrees_with_the_label_average_of_the_same_cases() {
+    let Some(c) = ct_and_label_studies_compared() else {
+        return;
+    };
+    let d = airway_dice(&c);
+    assert!(d >= 0.85, "Dice {d:.4}");
 }

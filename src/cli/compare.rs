@@ -70,6 +70,7 @@ fn default_name(p: &Path) -> String {
 
 /// Runs `compare`.
 pub fn run(_global: &GlobalArgs, args: CompareArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(args.sections >= 1, "--sections must be at least 1");
     let (pa, pb) = (stack_path(&args.a)?, stack_path(&args.b)?);
     let a = read_stack(&pa)?;
     let b = read_stack(&pb)?;
