@@ -35,6 +35,13 @@ use nalgebra::Vector3;
 /// 17 mm from the scanner-frame point and 12 mm from the label AMS, against
 /// 1–3 mm between the two frames on the other 8 CT cases) and the
 /// scanner-frame point is kept (5.8 mm from the label AMS on P074).
+/// Session 17: on P092 the head-frame point moves 8.5 mm and is the better
+/// one (2.2 mm from the label AMS, the kept scanner point 6.3 mm); with 10
+/// mm P092 takes it but P074's runaway stays under the limit too (9.3 mm
+/// from the label AMS) and the aligned-median proxy of
+/// `examples/ct_vs_labels.rs` falls from 0.795 to 0.788; the scanner-frame
+/// point always (0 mm) brings P001, P016 and P119 within 1.3 mm but moves
+/// P029, P044 and P105 away (proxy 0.785). So 5 mm stays.
 pub const HEAD_FRAME_MAX_MOVE_MM: f64 = 5.0;
 
 /// `ams = "floor"`: a straight line of air at or below this HU ahead of a
