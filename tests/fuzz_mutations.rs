@@ -31,8 +31,6 @@ use rhinomorph::io::ReadLimits;
 use rhinomorph::io::mesh::{MeshReadOptions, gltf, ply, read_mesh, stl};
 use rhinomorph::mesh::Units;
 use rhinomorph::volume::{AnyVolume, Geometry, Geometry2, Image, Raster, Volume};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -48,80 +46,12 @@ const BUDGET: usize = 48 << 20;
 /// Requests above this are refused (the process would abort): the case fails.
 const HARD: usize = 1 << 30;
 
-struct Counting;
-
-thread_local! {
-    static TRACK: Cell<bool> = const { Cell::new(false) };
-    static CURRENT: Cell<usize> = const { Cell::new(0) };
-    static PEAK: Cell<usize> = const { Cell::new(0) };
-}
-
-fn note_alloc(size: usize) -> bool {
-    TRACK
-        .try_with(|t| {
-            if !t.get() {
-                return true;
-            }
-            let cur = CURRENT.with(|c| {
-                let v = c.get().saturating_add(size);
-                c.set(v);
-                v
-            });
-            PEAK.with(|p| p.set(p.get().max(cur)));
-            size <= HARD
-        })
-        .unwrap_or(true)
-}
-
-fn note_free(size: usize) {
-    let _ = TRACK.try_with(|t| {
-        if t.get() {
-            CURRENT.with(|c| c.set(c.get().saturating_sub(size)));
-        }
-    });
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if !note_alloc(layout.size()) {
-            return std::ptr::null_mut();
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        note_free(layout.size());
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        if !note_alloc(layout.size()) {
-            return std::ptr::null_mut();
-        }
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if new_size > layout.size() {
-            if !note_alloc(new_size - layout.size()) {
-                return std::ptr::null_mut();
-            }
-        } else {
-            note_free(layout.size() - new_size);
-        }
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
+#[path = "common/heap.rs"]
+mod heap;
+use heap::tracked;
 
 #[global_allocator]
-static ALLOC: Counting = Counting;
-
-/// Runs `f` with heap tracking on this thread; returns its value and peak bytes.
-fn tracked<T>(f: impl FnOnce() -> T) -> (T, usize) {
-    CURRENT.with(|c| c.set(0));
-    PEAK.with(|c| c.set(0));
-    TRACK.with(|t| t.set(true));
-    let r = f();
-    TRACK.with(|t| t.set(false));
-    (r, PEAK.with(|c| c.get()))
-}
+static ALLOC: heap::Counting<HARD> = heap::Counting;
 
 // ------------------------------------------------------------ generator
 

@@ -16,7 +16,6 @@ use rhinomorph::io::ReadLimits;
 use rhinomorph::io::mesh::{MeshReadOptions, gltf, ply, read_mesh, stl};
 use rhinomorph::mesh::Units;
 use rhinomorph::volume::{AnyVolume, Geometry, Raster, Volume};
-use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc;
@@ -28,72 +27,12 @@ use std::time::{Duration, Instant};
 /// limits below cap what a header may claim at 2^20 samples.
 const BUDGET: usize = 64 << 20;
 
-struct Counting;
+#[path = "common/heap.rs"]
+mod heap;
 
-thread_local! {
-    static TRACK: Cell<bool> = const { Cell::new(false) };
-    static CURRENT: Cell<usize> = const { Cell::new(0) };
-    static PEAK: Cell<usize> = const { Cell::new(0) };
-}
-
-fn note_alloc(size: usize) -> bool {
-    TRACK
-        .try_with(|t| {
-            if !t.get() {
-                return true;
-            }
-            let cur = CURRENT.with(|c| {
-                let v = c.get().saturating_add(size);
-                c.set(v);
-                v
-            });
-            PEAK.with(|p| p.set(p.get().max(cur)));
-            // Refuse outright what could never fit the budget (the process
-            // aborts with "memory allocation of N bytes failed": a failure).
-            size <= 16 * BUDGET
-        })
-        .unwrap_or(true)
-}
-
-fn note_free(size: usize) {
-    let _ = TRACK.try_with(|t| {
-        if t.get() {
-            CURRENT.with(|c| c.set(c.get().saturating_sub(size)));
-        }
-    });
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if !note_alloc(layout.size()) {
-            return std::ptr::null_mut();
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        note_free(layout.size());
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        if !note_alloc(layout.size()) {
-            return std::ptr::null_mut();
-        }
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if new_size > layout.size() {
-            if !note_alloc(new_size - layout.size()) {
-                return std::ptr::null_mut();
-            }
-        } else {
-            note_free(layout.size() - new_size);
-        }
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
+// Refuse outright what could never fit the budget.
 #[global_allocator]
-static ALLOC: Counting = Counting;
+static ALLOC: heap::Counting<{ 16 * BUDGET }> = heap::Counting;
 
 // ------------------------------------------------------------ formats
 
@@ -153,12 +92,7 @@ fn guarded_read(path: &Path) -> Result<Outcome, String> {
     let (tx, rx) = mpsc::channel();
     let p = path.to_path_buf();
     std::thread::spawn(move || {
-        TRACK.with(|t| t.set(true));
-        CURRENT.with(|c| c.set(0));
-        PEAK.with(|c| c.set(0));
-        let r = std::panic::catch_unwind(|| read_any(&p));
-        let peak = PEAK.with(|c| c.get());
-        TRACK.with(|t| t.set(false));
+        let (r, peak) = heap::tracked(|| std::panic::catch_unwind(|| read_any(&p)));
         let _ = tx.send(r.map(|ok| Outcome { ok, peak }).map_err(|e| {
             e.downcast_ref::<String>()
                 .cloned()
