@@ -25,6 +25,8 @@
 //! the limit over a short stream allocates with the data actually decompressed,
 //! and a stream that decompresses to far more than the claim is cut off at it.
 
+mod common;
+
 use flate2::Compression;
 use flate2::write::GzEncoder;
 use rhinomorph::io::ReadLimits;
@@ -178,41 +180,6 @@ fn read(fmt: Fmt, path: &Path, limits: &ReadLimits, units: Option<Units>) -> Res
     }
 }
 
-fn cuboid() -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
-    let (a, b, c) = (10.0, 20.0, 30.0);
-    let v = vec![
-        [0.0, 0.0, 0.0],
-        [a, 0.0, 0.0],
-        [a, b, 0.0],
-        [0.0, b, 0.0],
-        [0.0, 0.0, c],
-        [a, 0.0, c],
-        [a, b, c],
-        [0.0, b, c],
-    ];
-    let f = vec![
-        [0, 2, 1],
-        [0, 3, 2],
-        [4, 5, 6],
-        [4, 6, 7],
-        [0, 1, 5],
-        [0, 5, 4],
-        [2, 3, 7],
-        [2, 7, 6],
-        [1, 2, 6],
-        [1, 6, 5],
-        [0, 4, 7],
-        [0, 7, 3],
-    ];
-    (v, f)
-}
-
-fn small_volume() -> AnyVolume {
-    let g = Geometry::from_spacing([0.5, 0.75, 1.25], [-10.0, 20.0, 5.5]).unwrap();
-    let samples: Vec<i16> = (0..4 * 3 * 2).map(|i| (i * 37 % 11) as i16 - 3).collect();
-    AnyVolume::I16(Volume::from_file_order([4, 3, 2], samples, g).unwrap())
-}
-
 fn float_volume() -> AnyVolume {
     let g = Geometry::from_spacing([1.0, 1.0, 2.0], [0.0, 0.0, 0.0]).unwrap();
     let samples: Vec<f32> = (0..3 * 2 * 2).map(|i| i as f32 * 0.25 - 1.0).collect();
@@ -238,7 +205,7 @@ fn gunzip(bytes: &[u8]) -> Option<Vec<u8>> {
 fn seeds(fmt: Fmt, dir: &Path) -> Vec<Vec<u8>> {
     use rhinomorph::io::landmarks::{Landmark, LandmarkSet, encode_csv, encode_markups_json};
     use rhinomorph::io::nrrd::{WriteOptions, encode};
-    let (v, f) = cuboid();
+    let (v, f) = common::cuboid(10.0, 20.0, 30.0, [0.0; 3]);
     let set = || LandmarkSet {
         subject: Some("P1".into()),
         landmarks: vec![
@@ -259,11 +226,11 @@ fn seeds(fmt: Fmt, dir: &Path) -> Vec<Vec<u8>> {
     };
     match fmt {
         Fmt::NrrdRaw => vec![
-            encode(&Raster::Volume(small_volume()), &raw).unwrap(),
+            encode(&Raster::Volume(common::small_volume()), &raw).unwrap(),
             encode(&Raster::Volume(float_volume()), &raw).unwrap(),
         ],
         Fmt::NrrdGzip => vec![
-            encode(&Raster::Volume(small_volume()), &Default::default()).unwrap(),
+            encode(&Raster::Volume(common::small_volume()), &Default::default()).unwrap(),
             encode(&Raster::Volume(float_volume()), &Default::default()).unwrap(),
         ],
         Fmt::NrrdAscii => vec![
@@ -279,7 +246,7 @@ fn seeds(fmt: Fmt, dir: &Path) -> Vec<Vec<u8>> {
         Fmt::Nii | Fmt::NiiGz => {
             let p = dir.join(fmt.file_name());
             let mut out = Vec::new();
-            for vol in [small_volume(), float_volume()] {
+            for vol in [common::small_volume(), float_volume()] {
                 rhinomorph::io::nifti::write(&p, &vol).unwrap();
                 let b = std::fs::read(&p).unwrap();
                 // The writer picks gzip from the name; keep each variant as named.

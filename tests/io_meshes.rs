@@ -8,38 +8,6 @@ use rhinomorph::io::mesh::{MeshReadOptions, gltf, ply, read_mesh, stl};
 use rhinomorph::mesh::{TriMesh, Units};
 use std::path::{Path, PathBuf};
 
-/// Box [0,a]×[0,b]×[0,c] offset by `o`, outward triangles.
-fn cuboid(a: f64, b: f64, c: f64, o: [f64; 3]) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
-    let v = [
-        [0.0, 0.0, 0.0],
-        [a, 0.0, 0.0],
-        [a, b, 0.0],
-        [0.0, b, 0.0],
-        [0.0, 0.0, c],
-        [a, 0.0, c],
-        [a, b, c],
-        [0.0, b, c],
-    ]
-    .iter()
-    .map(|p| [p[0] + o[0], p[1] + o[1], p[2] + o[2]])
-    .collect();
-    let f = vec![
-        [0, 2, 1],
-        [0, 3, 2],
-        [4, 5, 6],
-        [4, 6, 7],
-        [0, 1, 5],
-        [0, 5, 4],
-        [2, 3, 7],
-        [2, 7, 6],
-        [1, 2, 6],
-        [1, 6, 5],
-        [0, 4, 7],
-        [0, 7, 3],
-    ];
-    (v, f)
-}
-
 fn obj_text(v: &[[f64; 3]], f: &[[u32; 3]]) -> String {
     let mut s = String::from("# box\no box\n");
     for p in v {
@@ -81,7 +49,7 @@ fn check_box(m: &TriMesh, offset: [f64; 3], tol: f64) {
 fn every_format_reads_the_same_closed_box() {
     let dir = tempfile::tempdir().unwrap();
     let o = [-12.5, 3.0, 100.0];
-    let (v, f) = cuboid(10.0, 20.0, 30.0, o);
+    let (v, f) = common::cuboid(10.0, 20.0, 30.0, o);
     let files = [
         write(dir.path(), "b.stl", &stl::encode_binary(&v, &f)),
         write(
@@ -114,7 +82,7 @@ fn every_format_reads_the_same_closed_box() {
 #[test]
 fn binary_stl_starting_with_solid_is_still_binary() {
     let dir = tempfile::tempdir().unwrap();
-    let (v, f) = cuboid(10.0, 20.0, 30.0, [0.0; 3]);
+    let (v, f) = common::cuboid(10.0, 20.0, 30.0, [0.0; 3]);
     let mut b = stl::encode_binary(&v, &f);
     b[..6].copy_from_slice(b"solid ");
     let p = write(dir.path(), "s.stl", &b);
@@ -124,7 +92,7 @@ fn binary_stl_starting_with_solid_is_still_binary() {
 #[test]
 fn multi_solid_ascii_stl_reads_every_solid() {
     let dir = tempfile::tempdir().unwrap();
-    let (v, f) = cuboid(10.0, 20.0, 30.0, [0.0; 3]);
+    let (v, f) = common::cuboid(10.0, 20.0, 30.0, [0.0; 3]);
     let text = stl::encode_ascii("lower", &v, &f[..6]) + &stl::encode_ascii("upper", &v, &f[6..]);
     let p = write(dir.path(), "multi.stl", text.as_bytes());
     check_box(&read_mesh(&p, &mm()).unwrap(), [0.0; 3], 1e-9);
@@ -133,7 +101,7 @@ fn multi_solid_ascii_stl_reads_every_solid() {
 #[test]
 fn binary_stl_with_a_lying_triangle_count_is_refused() {
     let dir = tempfile::tempdir().unwrap();
-    let (v, f) = cuboid(10.0, 20.0, 30.0, [0.0; 3]);
+    let (v, f) = common::cuboid(10.0, 20.0, 30.0, [0.0; 3]);
     let mut b = stl::encode_binary(&v, &f);
     b[80..84].copy_from_slice(&13u32.to_le_bytes());
     let p = write(dir.path(), "lie.stl", &b);
@@ -150,7 +118,7 @@ fn binary_stl_with_a_lying_triangle_count_is_refused() {
 #[test]
 fn a_nan_coordinate_is_an_error_in_every_format() {
     let dir = tempfile::tempdir().unwrap();
-    let (mut v, f) = cuboid(10.0, 20.0, 30.0, [0.0; 3]);
+    let (mut v, f) = common::cuboid(10.0, 20.0, 30.0, [0.0; 3]);
     v[6][1] = f64::NAN;
     let files = [
         write(dir.path(), "n.stl", &stl::encode_binary(&v, &f)),
@@ -199,7 +167,7 @@ fn an_empty_mesh_is_an_error_in_every_format() {
 fn a_mesh_in_metres_is_recognised_and_refused_unless_units_are_given() {
     let dir = tempfile::tempdir().unwrap();
     // A 0.04 × 0.09 × 0.05 m box: a nasal airway's size in metres.
-    let (v, f) = cuboid(0.04, 0.09, 0.05, [0.0; 3]);
+    let (v, f) = common::cuboid(0.04, 0.09, 0.05, [0.0; 3]);
     let p = write(dir.path(), "m.stl", &stl::encode_binary(&v, &f));
     let e = read_mesh(&p, &mm()).unwrap_err().to_string();
     assert!(
@@ -247,7 +215,7 @@ fn a_mesh_in_metres_is_recognised_and_refused_unless_units_are_given() {
 #[test]
 fn inspect_json_reports_counts_topology_and_volume() {
     let dir = tempfile::tempdir().unwrap();
-    let (v, f) = cuboid(10.0, 20.0, 30.0, [5.0, 6.0, 7.0]);
+    let (v, f) = common::cuboid(10.0, 20.0, 30.0, [5.0, 6.0, 7.0]);
     let p = write(dir.path(), "box.ply", &ply::encode(&v, &f, true));
     let out = common::bin()
         .args(["inspect", "--json"])
@@ -299,7 +267,7 @@ fn obj_polygons_and_groups_are_triangulated_and_merged() {
 #[test]
 fn ply_with_a_lying_count_or_bad_index_is_an_error() {
     let dir = tempfile::tempdir().unwrap();
-    let (v, f) = cuboid(10.0, 20.0, 30.0, [0.0; 3]);
+    let (v, f) = common::cuboid(10.0, 20.0, 30.0, [0.0; 3]);
     let good = String::from_utf8(ply::encode(&v, &f, false)).unwrap();
     let lie = good.replace("element face 12", "element face 40000");
     let p = write(dir.path(), "lie.ply", lie.as_bytes());

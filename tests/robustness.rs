@@ -10,12 +10,14 @@
 //! (replayed by `regressions_replay`); a new one is also written to
 //! `target/robustness-crashes/` when it is found.
 
+mod common;
+
 use proptest::prelude::*;
 use proptest::test_runner::{Config, FileFailurePersistence};
 use rhinomorph::io::ReadLimits;
 use rhinomorph::io::mesh::{MeshReadOptions, gltf, ply, read_mesh, stl};
 use rhinomorph::mesh::Units;
-use rhinomorph::volume::{AnyVolume, Geometry, Raster, Volume};
+use rhinomorph::volume::Raster;
 use std::cell::Cell;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc;
@@ -110,47 +112,12 @@ fn guarded_read(path: &Path) -> Result<Outcome, String> {
 
 // ------------------------------------------------------------ seed files
 
-fn cuboid() -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
-    let (a, b, c) = (10.0, 20.0, 30.0);
-    let v = vec![
-        [0.0, 0.0, 0.0],
-        [a, 0.0, 0.0],
-        [a, b, 0.0],
-        [0.0, b, 0.0],
-        [0.0, 0.0, c],
-        [a, 0.0, c],
-        [a, b, c],
-        [0.0, b, c],
-    ];
-    let f = vec![
-        [0, 2, 1],
-        [0, 3, 2],
-        [4, 5, 6],
-        [4, 6, 7],
-        [0, 1, 5],
-        [0, 5, 4],
-        [2, 3, 7],
-        [2, 7, 6],
-        [1, 2, 6],
-        [1, 6, 5],
-        [0, 4, 7],
-        [0, 7, 3],
-    ];
-    (v, f)
-}
-
-fn small_volume() -> AnyVolume {
-    let g = Geometry::from_spacing([0.5, 0.75, 1.25], [-10.0, 20.0, 5.5]).unwrap();
-    let samples: Vec<i16> = (0..4 * 3 * 2).map(|i| (i * 37 % 11) as i16 - 3).collect();
-    AnyVolume::I16(Volume::from_file_order([4, 3, 2], samples, g).unwrap())
-}
-
 /// (file name, bytes) seeds of one format.
 fn seeds(format: Format, dir: &Path) -> Vec<(&'static str, Vec<u8>)> {
-    let (v, f) = cuboid();
+    let (v, f) = common::cuboid(10.0, 20.0, 30.0, [0.0; 3]);
     match format {
         Format::Nrrd => {
-            let r = Raster::Volume(small_volume());
+            let r = Raster::Volume(common::small_volume());
             let gz = rhinomorph::io::nrrd::encode(&r, &Default::default()).unwrap();
             let raw = rhinomorph::io::nrrd::encode(
                 &r,
@@ -167,7 +134,7 @@ fn seeds(format: Format, dir: &Path) -> Vec<(&'static str, Vec<u8>)> {
             vec![("case.nrrd", gz), ("case.nrrd", raw), ("case.nrrd", ascii)]
         }
         Format::Nifti => {
-            let vol = small_volume();
+            let vol = common::small_volume();
             let mut out = Vec::new();
             for name in ["seed.nii", "seed.nii.gz"] {
                 let p = dir.join(name);

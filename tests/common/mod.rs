@@ -105,3 +105,44 @@ pub fn nasalseg_ct_case(
     .unwrap();
     (ct, labels)
 }
+
+/// Box [0,a]×[0,b]×[0,c] offset by `o`, outward triangles.
+pub fn cuboid(a: f64, b: f64, c: f64, o: [f64; 3]) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+    let v = [
+        [0.0, 0.0, 0.0],
+        [a, 0.0, 0.0],
+        [a, b, 0.0],
+        [0.0, b, 0.0],
+        [0.0, 0.0, c],
+        [a, 0.0, c],
+        [a, b, c],
+        [0.0, b, c],
+    ]
+    .iter()
+    .map(|p| [p[0] + o[0], p[1] + o[1], p[2] + o[2]])
+    .collect();
+    let f = vec![
+        [0, 2, 1],
+        [0, 3, 2],
+        [4, 5, 6],
+        [4, 6, 7],
+        [0, 1, 5],
+        [0, 5, 4],
+        [2, 3, 7],
+        [2, 7, 6],
+        [1, 2, 6],
+        [1, 6, 5],
+        [0, 4, 7],
+        [0, 7, 3],
+    ];
+    (v, f)
+}
+
+/// A 4 × 3 × 2 int16 volume with anisotropic spacing and an offset origin
+/// (the seed of the reader robustness tests).
+pub fn small_volume() -> rhinomorph::volume::AnyVolume {
+    use rhinomorph::volume::{AnyVolume, Geometry, Volume};
+    let g = Geometry::from_spacing([0.5, 0.75, 1.25], [-10.0, 20.0, 5.5]).unwrap();
+    let samples: Vec<i16> = (0..4 * 3 * 2).map(|i| (i * 37 % 11) as i16 - 3).collect();
+    AnyVolume::I16(Volume::from_file_order([4, 3, 2], samples, g).unwrap())
+}
