@@ -237,6 +237,56 @@ fn mask_command_drops_the_sinuses_when_asked() {
     assert!((13.5..15.5).contains(&dropped), "dropped {dropped} mL");
 }
 
+/// `rhinomorph landmarks --kind ct --drop-sinuses --ams floor` gives the
+/// landmarks a CT study with `ams = "floor"` and `drop_sinuses = true`
+/// aligns with (`analyses/nasalseg-ct.toml`): the same AMS, choana and plane
+/// as the library's `from_ct_with(.., CtAms::Floor)` on the dropped mask,
+/// so a user can export them, correct them in 3D Slicer and give them back
+/// as `landmarks = FILE`. The default `--ams bone` is another point (P119:
+/// 5.1 mm away, session 17).
+#[test]
+fn landmarks_command_takes_the_study_s_ams_rule() {
+    use rhinomorph::align::ct::{self, CtAms};
+    let Some(root) = common::shared("data/nasalseg") else {
+        return;
+    };
+    let path = root.join("ct/P119_img.nrrd");
+    let cli = |ams: &str| -> [f64; 3] {
+        let o = common::bin()
+            .arg("-q")
+            .arg("landmarks")
+            .arg(&path)
+            .args(["--kind", "ct", "--drop-sinuses", "--json", "--ams", ams])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        let a = v["ams"].as_array().unwrap();
+        [0, 1, 2].map(|k| a[k].as_f64().unwrap())
+    };
+    let params = MaskParams::default();
+    let img = io::read_volume(&path, &ReadLimits::default())
+        .unwrap()
+        .to_f32();
+    let (m, _) = mask::from_ct(&img, &params).unwrap();
+    let (d, _) = ct::drop_sinuses(&m, &params).unwrap();
+    let lib = ct::from_ct_with(&img, &d, CtAms::Floor).unwrap();
+    let floor = cli("floor");
+    for k in 0..3 {
+        assert!(
+            (floor[k] - lib.ams[k]).abs() < 1e-9,
+            "{floor:?} vs {:?}",
+            lib.ams
+        );
+    }
+    let bone = cli("bone");
+    let apart = (0..3)
+        .map(|k| (bone[k] - floor[k]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    assert!(apart > 1.0, "bone and floor AMS only {apart:.2} mm apart");
+}
+
 /// The last two steps of the CT study's mask (issue 12), after
 /// `drop_sinuses` and the landmarks: the ethmoid cells under the roof
 /// ([`rhinomorph::align::ct::drop_roof_cells`]) and the growth into thin

@@ -217,17 +217,31 @@ pub fn from_ct(ct: &Volume<f32>, mask: &AirwayMask) -> Result<Landmarks, AlignEr
 }
 
 /// Where the AMS of a CT comes from.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    Default,
+    PartialEq,
+    Eq,
+    serde::Serialize,
+    serde::Deserialize,
+    clap::ValueEnum,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum CtAms {
     /// From bone: the front tip of the palate at the nasal floor ([`ams_from_bone`]).
     #[default]
+    #[value(help = "the front tip of the palate at the nasal floor")]
     Bone,
     /// The label path's surrogate ([`ams::floor_end_head_frame`]) on the tracked cavities:
     /// the anterior end of the flat air floor, 8–17 mm in front of the bone
     /// AMS on the NasalSeg CT cases. For comparing a CT study with a label
     /// study of the same cases in the same frame. The head-frame iteration is
     /// kept only within [`HEAD_FRAME_MAX_MOVE_MM`] of the scanner-frame point.
+    #[value(
+        help = "the label path's surrogate: the front end of the tracked cavities' flat air floor"
+    )]
     Floor,
 }
 

@@ -47,6 +47,13 @@ pub struct InputArgs {
     /// a 6 mm ball) from a CT's mask; by default they stay in.
     #[arg(long)]
     pub drop_sinuses: bool,
+    /// Where a CT's AMS comes from: `bone` (the front tip of the palate at
+    /// the nasal floor) or `floor` (the label path's surrogate on the
+    /// tracked cavities), as `[input] ams` of a study; with `floor` and
+    /// `--drop-sinuses` these are the landmarks `analyses/nasalseg-ct.toml`
+    /// aligns with.
+    #[arg(long, value_enum, default_value = "bone")]
+    pub ams: crate::align::ct::CtAms,
     /// Landmarks from this file (.mrk.json, .fcsv, .csv; names `AMS`,
     /// `choana`, optionally `midsagittal` + `midsagittal_left`) instead of
     /// finding them automatically — e.g. a file written by `landmarks --out`
@@ -197,7 +204,7 @@ impl InputArgs {
             InputKind::Labels => landmarks::from_label_mask(&loaded.mask).with_context(|| name)?,
             InputKind::Ct => {
                 let ct = loaded.ct.as_ref().expect("a CT input keeps its volume");
-                crate::align::ct::from_ct(ct, &loaded.mask).with_context(|| {
+                crate::align::ct::from_ct_with(ct, &loaded.mask, self.ams).with_context(|| {
                     format!("{name}: automatic CT landmarks (give them with --landmarks FILE)")
                 })?
             }
