@@ -85,13 +85,7 @@ impl Figure for AtlasGallery<'_> {
         DB::ErrorType: 'static,
     {
         let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
-        root.fill(&WHITE).map_err(e)?;
-        root.draw(&Text::new(
-            self.title.clone(),
-            (10, 8),
-            (FONT, 20).into_font().style(FontStyle::Bold),
-        ))
-        .map_err(e)?;
+        super::plot::gallery_title(root, &self.title)?;
         // Legend: classes of the average, then the colour bar of the atlas.
         draw_class_legend(
             root,

@@ -160,13 +160,7 @@ impl Figure for OverlayGallery {
         DB::ErrorType: 'static,
     {
         let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
-        root.fill(&WHITE).map_err(e)?;
-        root.draw(&Text::new(
-            self.title.clone(),
-            (10, 8),
-            (FONT, 20).into_font().style(FontStyle::Bold),
-        ))
-        .map_err(e)?;
+        super::plot::gallery_title(root, &self.title)?;
         let labels = [
             format!("{} only", self.names[0]),
             format!("{} only", self.names[1]),

@@ -107,6 +107,24 @@ pub type LineChart<'a, DB> = ChartContext<
     Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
 >;
 
+/// The galleries' header: `root` filled white and `title` bold at 20 px in
+/// its top-left corner (the cross-section sheets and the atlas gallery).
+pub fn gallery_title<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    root.draw(&Text::new(
+        title.to_string(),
+        (10, 8),
+        (FONT, 20).into_font().style(FontStyle::Bold),
+    ))
+    .map_err(|e| e.to_string())
+}
+
 /// Draws `title` bold in a 60 px band at the top of `root`; returns the rest.
 pub fn title_band<DB: DrawingBackend>(
     root: &DrawingArea<DB, plotters::coord::Shift>,
