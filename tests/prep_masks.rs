@@ -350,3 +350,61 @@ fn ct_roof_cells_and_slits_bring_the_mask_nearer_the_labels() {
     );
     assert!(mean(2) >= 0.84, "final mean {}", mean(2));
 }
+
+/// The mouth's air (`prep::oral`, the first of the CT study's mask steps
+/// after the landmarks): on the 9 NasalSeg CT cases with the study's
+/// landmarks (`drop_sinuses`, `ams = "floor"`) it drops the oral cavity of
+/// P074 (open mouth) and nothing of the others, and none of what it drops is
+/// labelled airway. Measured (session 18, native grid): P074 9.96 mL
+/// dropped, 0.00 mL of it in labels 3–5, Dice with labels 3–5 0.702 → 0.766
+/// (of the study's finished mask inside the slicing box: 0.714 → 0.807);
+/// the other 8 cases 0 voxels.
+#[test]
+fn ct_mouth_air_is_dropped_and_the_nasal_airway_kept() {
+    let Some(root) = common::shared("data/nasalseg") else {
+        return;
+    };
+    let params = MaskParams {
+        drop_sinuses: true,
+        ..Default::default()
+    };
+    common::NASALSEG_CT_IDS.par_iter().for_each(|id| {
+        let (ct, labels) = common::nasalseg_ct_case(&root, id);
+        let (m, _) = mask::from_ct(&ct, &params).unwrap();
+        let (d, _) = rhinomorph::align::ct::drop_sinuses(&m, &params).unwrap();
+        let lm =
+            rhinomorph::align::ct::from_ct_with(&ct, &d, rhinomorph::align::ct::CtAms::Floor)
+                .unwrap();
+        let (o, n) = rhinomorph::prep::oral::drop_oral_air(
+            &d,
+            lm.ams.into(),
+            lm.choana.into(),
+            lm.midsagittal.normal.into(),
+            &rhinomorph::prep::oral::OralParams::default(),
+        );
+        let vv = ct.geometry.voxel_volume().0 / 1000.0;
+        let mut in_labels = 0usize;
+        for ((&a, &b), &l) in d.classes.data.iter().zip(o.classes.data.iter()).zip(labels.data.iter())
+        {
+            if a != 0 && b == 0 && (3..=5).contains(&l) {
+                in_labels += 1;
+            }
+        }
+        let (before, after) = (
+            dice_with_airway_labels(&d, &labels),
+            dice_with_airway_labels(&o, &labels),
+        );
+        eprintln!(
+            "{id}: mouth air {:.2} mL dropped, {:.2} mL of it labelled; Dice {before:.3} -> {after:.3}",
+            n as f64 * vv,
+            in_labels as f64 * vv
+        );
+        assert!(in_labels as f64 * vv <= 0.05, "{id}: {in_labels} labelled voxels dropped");
+        if *id == "P074" {
+            assert!(n as f64 * vv >= 8.0, "{id}: only {:.2} mL dropped", n as f64 * vv);
+            assert!(after >= before + 0.04, "{id}: Dice {before} -> {after}");
+        } else {
+            assert!(n as f64 * vv <= 0.05, "{id}: {:.2} mL dropped", n as f64 * vv);
+        }
+    });
+}

@@ -37,9 +37,15 @@
 //! Session 16: `rhinomorph compare` of the two gives airway 0.8018, right
 //! 0.755, left 0.737, nasopharynx 0.861, and 0.8144 with the label average
 //! read 1 mm earlier (both CT landmarks lie in front of the label ones).
+//! Session 18: the mouth's air dropped after the landmarks (`prep::oral`;
+//! P074 only, 9.96 mL): airway 0.8090 (right 0.766, left 0.749, nasopharynx
+//! 0.860; 0.8233 read 1 mm earlier). With the label masks themselves and the
+//! CT landmarks the aligned-median proxy is 0.809 only (CT masks: 0.789;
+//! label landmarks on the CT masks: 0.881; Python, 0.5 mm grid), so what is
+//! left is the landmarks.
 //!
 //! Two full runs (about 2 min 20 s on 2 cores). CI runs them and holds the
-//! agreement at its present 0.80 (a regression test of the CT path); the
+//! agreement at its present 0.805 (a regression test of the CT path); the
 //! issue's 0.85 is the ignored test:
 //! `cargo test --release --test run_ct -- --ignored --nocapture`.
 
@@ -100,10 +106,7 @@ fn ct_study_runs_and_keeps_its_agreement_with_the_label_study() {
     };
     let d = airway_dice(&c);
     println!("Dice of the CT and label averages' median masks: {d:.4} (the issue's target 0.85)");
-    assert!(
-        d >= 0.80,
-        "Dice {d:.4} fell below the 0.80 of session 12–16"
-    );
+    assert!(d >= 0.805, "Dice {d:.4} fell below the 0.809 of session 18");
     // The studies' landmarks differ by about a slice along y, no more.
     assert!(c["best_offset_mm"].as_f64().unwrap().abs() <= 2.0, "{c}");
 }

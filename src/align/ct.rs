@@ -311,25 +311,45 @@ pub fn drop_roof_cells(mask: &AirwayMask, lm: &Landmarks) -> (AirwayMask, usize)
 }
 
 /// The rest of the `drop_sinuses` option once the landmarks `lm` are known
-/// (found on the mask of [`drop_sinuses`]): the cells under the roof
+/// (found on the mask of [`drop_sinuses`]): the air of the mouth
+/// ([`crate::prep::oral`]: under the palate, reached from the choana only
+/// the way round through the oropharynx), the cells under the roof
 /// ([`drop_roof_cells`]), then the growth into thin slits of `ct`
 /// ([`crate::prep::slits`], after the landmarks: grown before them it moved
 /// the AMS of P001 from 4.2 to 6.5 mm off the label AMS and the study's
-/// Dice fell from 0.800 to 0.794); unsided. Also the voxels dropped and
-/// added.
+/// Dice fell from 0.800 to 0.794); unsided. Also the voxels dropped as
+/// mouth air, dropped as roof cells, and added.
 pub fn finish_sinus_drop(
     mask: &AirwayMask,
     ct: &Volume<f32>,
     lm: &Landmarks,
-) -> (AirwayMask, usize, usize) {
-    let (m, dropped) = drop_roof_cells(mask, lm);
+) -> (AirwayMask, SinusFinish) {
+    let (m, oral) = crate::prep::oral::drop_oral_air(
+        mask,
+        Vector3::from(lm.ams),
+        Vector3::from(lm.choana),
+        Vector3::from(lm.midsagittal.normal),
+        &crate::prep::oral::OralParams::default(),
+    );
+    let (m, roof) = drop_roof_cells(&m, lm);
     let (m, added) = crate::prep::slits::grow_into_slits(
         &m,
         ct,
         &crate::prep::slits::SlitParams::default(),
         crate::prep::slits::unsided,
     );
-    (m, dropped, added)
+    (m, SinusFinish { oral, roof, added })
+}
+
+/// What [`finish_sinus_drop`] changed, in voxels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SinusFinish {
+    /// Dropped as the mouth's air.
+    pub oral: usize,
+    /// Dropped as ethmoid cells under the roof.
+    pub roof: usize,
+    /// Added by the growth into thin slits.
+    pub added: usize,
 }
 
 /// [`from_ct`] with the AMS taken as `ams` says.

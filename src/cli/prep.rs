@@ -272,11 +272,13 @@ impl InputArgs {
                 if self.drop_sinuses {
                     let lm = self.landmarks(&loaded)?;
                     let ct = loaded.ct.as_ref().expect("a CT input keeps its volume");
-                    let (m, dropped, added) =
-                        crate::align::ct::finish_sinus_drop(&loaded.mask, ct, &lm);
+                    let (m, f) = crate::align::ct::finish_sinus_drop(&loaded.mask, ct, &lm);
                     tracing::info!(
-                        "{}: {dropped} voxels of ethmoid cells under the roof dropped, {added} voxels of thin slits added",
-                        ctx(&self.input)
+                        "{}: {} voxels of mouth air and {} of ethmoid cells under the roof dropped, {} voxels of thin slits added",
+                        ctx(&self.input),
+                        f.oral,
+                        f.roof,
+                        f.added
                     );
                     loaded.mask = m;
                     loaded.landmarks = Some(lm);

@@ -8,6 +8,7 @@ pub mod edt;
 pub mod islands;
 pub mod mask;
 pub mod morph;
+pub mod oral;
 pub mod score;
 pub mod slits;
 pub mod voxelize;

@@ -39,7 +39,7 @@ fn benches(c: &mut Criterion) {
         b.iter(|| mask::from_ct(&ct, &MaskParams::default()).unwrap())
     });
     // The `drop_sinuses` option: chambers and islands, then (after the
-    // landmarks) the roof cells and the slit growth.
+    // landmarks) the mouth's air, the roof cells and the slit growth.
     let (air_mask, _) = mask::from_ct(&ct, &MaskParams::default()).unwrap();
     g.bench_function("ct_drop_sinuses", |b| {
         b.iter(|| ct_lm::drop_sinuses(&air_mask, &MaskParams::default()).unwrap())
@@ -53,6 +53,17 @@ fn benches(c: &mut Criterion) {
     let ct_landmarks = ct_lm::from_ct_with(&ct, &dropped, ct_lm::CtAms::Floor).unwrap();
     g.bench_function("ct_roof_cells", |b| {
         b.iter(|| ct_lm::drop_roof_cells(&dropped, &ct_landmarks))
+    });
+    g.bench_function("ct_mouth_air_dijkstra", |b| {
+        b.iter(|| {
+            rhinomorph::prep::oral::drop_oral_air(
+                &dropped,
+                ct_landmarks.ams.into(),
+                ct_landmarks.choana.into(),
+                ct_landmarks.midsagittal.normal.into(),
+                &rhinomorph::prep::oral::OralParams::default(),
+            )
+        })
     });
     g.bench_function("ct_slit_growth", |b| {
         b.iter(|| slits::grow_into_slits(&dropped, &ct, &SlitParams::default(), slits::unsided))
