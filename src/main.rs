@@ -4,6 +4,14 @@ use clap::Parser;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
+    // A closed stdout (`rhinomorph compare A B | head`) ends the process
+    // quietly, as for any Unix filter, instead of a panic in `println!`.
+    #[cfg(unix)]
+    // SAFETY: resetting one signal to its default disposition before any
+    // thread exists has no preconditions.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = rhinomorph::cli::Cli::parse();
     rhinomorph::progress::set_quiet(cli.global.quiet);
     let level = if cli.global.quiet {

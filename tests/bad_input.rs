@@ -136,6 +136,58 @@ fn run_excludes_duplicate_subjects_and_fixes_swapped_sides() {
     assert_eq!(&row("S004")[3], &row("S002")[3]);
     let reg = std::fs::read_to_string(out.join("tables/registration.csv")).unwrap();
     assert!(!reg.contains("S009") && reg.contains("S004"));
+    // The subject's warning reaches run.json and the report, not only the log.
+    let run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+    let listed = run["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|w| w.as_str())
+        .filter(|w| w.starts_with("S004: right and left cavity labels look swapped"))
+        .count();
+    assert_eq!(listed, 1, "{}", run["warnings"]);
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(html.contains("S004: right and left cavity labels look swapped"));
+}
+
+/// Output into a closed pipe (`rhinomorph map --list-subjects S | head -0`)
+/// ends the command the Unix way, by SIGPIPE, without a panic message.
+#[cfg(unix)]
+#[test]
+fn a_closed_stdout_ends_the_command_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    let dir = tempfile::tempdir().unwrap();
+    let mut toml = String::from("name = \"pipe\"\n[input]\nkind = \"labels\"\n");
+    for i in 0..2000 {
+        std::fs::write(dir.path().join(format!("S{i:04}.nrrd")), b"").unwrap();
+        toml += &format!("[[subjects]]\nfile = \"S{i:04}.nrrd\"\n");
+    }
+    let study = dir.path().join("pipe.toml");
+    std::fs::write(&study, toml).unwrap();
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let o = common::bin()
+        .arg("map")
+        .arg("--list-subjects")
+        .arg(&study)
+        .stdout(writer)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(
+        o.status.signal(),
+        Some(libc_sigpipe()),
+        "{:?} {err}",
+        o.status
+    );
+}
+
+/// SIGPIPE's number on Linux and the BSDs.
+#[cfg(unix)]
+fn libc_sigpipe() -> i32 {
+    13
 }
 
 #[test]

@@ -81,6 +81,21 @@ fn ct_and_label_studies_compared() -> Option<serde_json::Value> {
         // 9 subjects, every one ok.
         assert_eq!(subjects.lines().count(), 10, "{subjects}");
         assert_eq!(subjects.matches(",ok,").count(), 9, "{subjects}");
+        if name == "ct" {
+            // P074's open mouth is told (prep::oral), and no other subject's.
+            let run: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap())
+                    .unwrap();
+            let mouths: Vec<&str> = run["warnings"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .filter_map(|w| w.as_str())
+                .filter(|w| w.contains("air in the mouth"))
+                .collect();
+            assert_eq!(mouths.len(), 1, "{mouths:?}");
+            assert!(mouths[0].starts_with("P074: 10.0 mL"), "{mouths:?}");
+        }
         outs.push(out);
     }
     let o = common::bin()
@@ -112,7 +127,7 @@ fn ct_study_runs_and_keeps_its_agreement_with_the_label_study() {
 }
 
 #[test]
-#[ignore = "the issue's target, not met (0.802); two full studies (~2.5 min)"]
+#[ignore = "the issue's target, not met (0.809); two full studies (~2.5 min)"]
 fn ct_average_agrees_with_the_label_average_of_the_same_cases() {
     let Some(c) = ct_and_label_studies_compared() else {
         return;

@@ -235,6 +235,10 @@ pub fn prepare(
     )
 }
 
+/// Mouth air dropped by the CT study's mask ([`crate::prep::oral`]) from
+/// this volume up (mL) is told in the subject's warnings: an open mouth.
+pub const MOUTH_WARNING_ML: f64 = 1.0;
+
 /// [`prepare`], and with `fix_sides` a label map whose right and left
 /// cavities look swapped ([`side_check`]) is read with the two swapped.
 /// Either way the evidence is in [`Prepared::warnings`]. With
@@ -296,7 +300,13 @@ pub fn prepare_with(
             },
             Some(ct),
         ) => {
-            let m = crate::align::ct::finish_sinus_drop(&m, ct, &lm).0;
+            let (m, finish) = crate::align::ct::finish_sinus_drop(&m, ct, &lm);
+            let mouth_ml = finish.oral as f64 * ct.geometry.voxel_volume().0 / 1000.0;
+            if mouth_ml >= MOUTH_WARNING_ML {
+                warnings.push(format!(
+                    "{mouth_ml:.1} mL of air in the mouth (under the palate, joined to the airway through the oropharynx) dropped from the airway"
+                ));
+            }
             let pl = &lm.midsagittal;
             crate::align::air::split_by_plane(
                 &m,

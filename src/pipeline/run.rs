@@ -676,6 +676,7 @@ impl Runner<'_> {
                         Ok(st) => {
                             for w in &st.prepared.warnings {
                                 tracing::warn!("{}: {w}", s.id);
+                                self.rec.warnings.push(format!("{}: {w}", s.id));
                             }
                             row.ams_choana_mm = Some(st.prepared.ams_choana_mm);
                             prepared.push((key, st));
