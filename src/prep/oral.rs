@@ -24,9 +24,13 @@
 //! choana, stays: from the choana it is reached straight down the pharynx.
 //!
 //! Measured on the 9 NasalSeg CT cases (native grid, CT mask of
-//! `analyses/nasalseg-ct.toml`, session 18): P074 (open mouth) loses 10.0 mL,
-//! none of it in labels 3–5; the other 8 cases lose nothing (detour 2.0;
-//! with 1.5 the rule would reach ethmoid cells; with 2.5 P074 loses 5.8 mL).
+//! `analyses/nasalseg-ct.toml`, session 18): P074 (open mouth) loses 9.96 mL,
+//! none of it in labels 3–5; the other 8 cases lose nothing. In a Python
+//! prototype of the three conditions (without the cut-off pieces) a detour
+//! of 1.5 took 11.5 mL of P074 and 2.5 took 5.8 mL, none labelled and
+//! nothing on the other cases; without the condition on height, 1.5 also
+//! took 0.1–0.9 mL of ethmoid cells and meatus on 7 cases, up to 0.55 mL
+//! of it labelled.
 
 use super::components::{self, Connectivity};
 use super::mask::AirwayMask;
