@@ -137,16 +137,12 @@ fn run_excludes_duplicate_subjects_and_fixes_swapped_sides() {
     let reg = std::fs::read_to_string(out.join("tables/registration.csv")).unwrap();
     assert!(!reg.contains("S009") && reg.contains("S004"));
     // The subject's warning reaches run.json and the report, not only the log.
-    let run: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
-    let listed = run["warnings"]
-        .as_array()
-        .unwrap()
+    let warnings = common::run_warnings(&out);
+    let listed = warnings
         .iter()
-        .filter_map(|w| w.as_str())
         .filter(|w| w.starts_with("S004: right and left cavity labels look swapped"))
         .count();
-    assert_eq!(listed, 1, "{}", run["warnings"]);
+    assert_eq!(listed, 1, "{warnings:?}");
     let html = std::fs::read_to_string(out.join("index.html")).unwrap();
     assert!(html.contains("S004: right and left cavity labels look swapped"));
 }

@@ -83,14 +83,8 @@ fn ct_and_label_studies_compared() -> Option<serde_json::Value> {
         assert_eq!(subjects.matches(",ok,").count(), 9, "{subjects}");
         if name == "ct" {
             // P074's open mouth is told (prep::oral), and no other subject's.
-            let run: serde_json::Value =
-                serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap())
-                    .unwrap();
-            let mouths: Vec<&str> = run["warnings"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .filter_map(|w| w.as_str())
+            let mouths: Vec<String> = common::run_warnings(&out)
+                .into_iter()
                 .filter(|w| w.contains("air in the mouth"))
                 .collect();
             assert_eq!(mouths.len(), 1, "{mouths:?}");

@@ -196,12 +196,12 @@ fn airway_distances(mask: &AirwayMask, source: (usize, usize, usize)) -> ndarray
     let g = mask.classes.geometry;
     let data = &mask.classes.data;
     let dims = data.dim();
-    let step = |a: i64, b: i64, c: i64| {
-        (g.index_to_world(Vector3::new(a as f64, b as f64, c as f64))
-            .mm
-            - g.index_to_world(Vector3::zeros()).mm)
-            .norm()
-    };
+    // Length (mm) of the step to each neighbour, by offset + 1 per axis.
+    let origin = g.index_to_world(Vector3::zeros()).mm;
+    let step = ndarray::Array3::from_shape_fn((3, 3, 3), |(a, b, c)| {
+        let o = Vector3::new(a as f64 - 1.0, b as f64 - 1.0, c as f64 - 1.0);
+        (g.index_to_world(o).mm - origin).norm()
+    });
     let mut dist = ndarray::Array3::from_elem(dims, f64::INFINITY);
     let mut heap = BinaryHeap::new();
     dist[[source.0, source.1, source.2]] = 0.0;
@@ -216,11 +216,7 @@ fn airway_distances(mask: &AirwayMask, source: (usize, usize, usize)) -> ndarray
             if data[n] == 0 {
                 continue;
             }
-            let nd = d + step(
-                n[0] as i64 - at[0] as i64,
-                n[1] as i64 - at[1] as i64,
-                n[2] as i64 - at[2] as i64,
-            );
+            let nd = d + step[[n[0] + 1 - at[0], n[1] + 1 - at[1], n[2] + 1 - at[2]]];
             if nd < dist[n] {
                 dist[n] = nd;
                 heap.push(Reverse((nd.to_bits(), n)));

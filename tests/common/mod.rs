@@ -33,6 +33,18 @@ pub fn bin() -> std::process::Command {
     std::process::Command::new(env!("CARGO_BIN_EXE_rhinomorph"))
 }
 
+/// The warnings a run wrote to `out/run.json`.
+pub fn run_warnings(out: &std::path::Path) -> Vec<String> {
+    let run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+    run["warnings"]
+        .as_array()
+        .expect("run.json lists the warnings")
+        .iter()
+        .filter_map(|w| w.as_str().map(String::from))
+        .collect()
+}
+
 /// `n` phantom subjects S001… (seed 5, 1 × 1 × 2 mm voxels) in `dir/data`
 /// (returned), their parameters in `dir/phantom.toml`.
 pub fn phantom(dir: &std::path::Path, n: usize) -> PathBuf {
