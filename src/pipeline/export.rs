@@ -148,9 +148,17 @@ pub fn export(
     let meshes = out.join("meshes");
     let name = &opts.name;
     let v = surface.mesh.vertices();
+    // A patch without triangles (a defect, so only with --allow-defects)
+    // cannot be a glTF primitive or an OpenFOAM patch: it is left out.
     let patch_faces: Vec<(Patch, Vec<[u32; 3]>)> = Patch::ALL
         .iter()
         .map(|&p| (p, surface.patch_faces(p)))
+        .filter(|(p, f)| {
+            if f.is_empty() {
+                tracing::warn!("{name}: patch `{}` has no triangle; left out", p.name());
+            }
+            !f.is_empty()
+        })
         .collect();
     let parts: Vec<gltf::GltfPart<'_>> = patch_faces
         .iter()
@@ -221,9 +229,9 @@ pub fn export(
             (loc[1] + 0.0113) / 1000.0,
             (loc[2] + 0.0171) / 1000.0,
         ],
-        patches: Patch::ALL
+        patches: patch_faces
             .iter()
-            .map(|p| (p.name().to_string(), *p == Patch::Wall))
+            .map(|(p, _)| (p.name().to_string(), *p == Patch::Wall))
             .collect(),
     };
 

@@ -583,8 +583,9 @@ pub fn cut_slices(
     // plane the user set stays where it is and is checked by the caller.
     if params.inlet_y_mm.is_none() {
         let both = |iy: usize| {
-            let (_, sides) = pixel_sides(stack, iy);
-            sides.iter().any(|&r| r) && sides.iter().any(|&r| !r)
+            side_areas_mm2(stack, iy)
+                .iter()
+                .all(|&a| a >= MIN_INLET_SIDE_MM2)
         };
         let start = inlet;
         while inlet + 2 < outlet && !both(inlet) {
@@ -609,6 +610,26 @@ pub fn cut_slices(
         });
     }
     Ok((inlet, outlet))
+}
+
+/// The default inlet plane is the first slice (from the inset on) whose
+/// right and left passages each cover at least this area (normalised mm²),
+/// and a plane the user sets must cut this much of each: a sliver of a few
+/// pixels leaves no cap triangle after the iso-surface (the NasalSeg CT
+/// study's average on template P029: 0.15 mm² of the right nostril, the
+/// glTF writer then failed on an empty `inlet_right`). 1 mm² is 16 pixels
+/// of the default 0.25 mm grid; a real nostril's section is 30–100 mm².
+pub const MIN_INLET_SIDE_MM2: f64 = 1.0;
+
+/// Area (normalised mm²) of the right and left passages in slice `iy`: the
+/// pixels of the 8-connected components [`pixel_sides`] gives each side.
+fn side_areas_mm2(stack: &SliceStack, iy: usize) -> [f64; 2] {
+    let (comp, sides) = pixel_sides(stack, iy);
+    let mut px = [0usize; 2];
+    for &c in comp.iter().filter(|&&c| c != usize::MAX) {
+        px[usize::from(!sides[c])] += 1;
+    }
+    px.map(|n| n as f64 * stack.pixel_mm * stack.pixel_mm)
 }
 
 /// 8-connected airway components of slice `iy`: component per pixel
@@ -837,6 +858,20 @@ fn build(
     }
     if !in_sides.iter().any(|&r| !r) {
         return Err(misses("inlet", i_in, "no left passage"));
+    }
+    for (area, side) in side_areas_mm2(stack, i_in)
+        .into_iter()
+        .zip(["right", "left"])
+    {
+        if area < MIN_INLET_SIDE_MM2 {
+            return Err(misses(
+                "inlet",
+                i_in,
+                &format!(
+                    "only {area:.2} mm² of the {side} passage (a cap needs {MIN_INLET_SIDE_MM2} mm²)"
+                ),
+            ));
+        }
     }
     if out_sides.is_empty() {
         return Err(misses("outlet", i_out, "no airway"));
@@ -1177,6 +1212,13 @@ fn build(
     if !hits.is_empty() {
         defects.push(format!("{} self-intersecting triangles", hits.len()));
     }
+    for c in caps.iter().filter(|c| c.triangles == 0) {
+        defects.push(format!(
+            "the {} patch has no triangle (the stack's section there: {:.2} mm²)",
+            c.patch.name(),
+            c.stack_area_mm2
+        ));
+    }
     let mut warnings = Vec::new();
     let dv = volume / stack_volume_mm3 - 1.0;
     if dv.abs() > 0.03 {
@@ -1279,5 +1321,40 @@ mod inlet_tests {
         assert_eq!(cut_slices(&stack, &p).unwrap().0, 2);
         let e = surface_from_stack(&stack, 60.0, &p).unwrap_err();
         assert!(e.to_string().contains("cuts no left passage"), "{e}");
+    }
+
+    #[test]
+    fn a_sliver_of_a_nostril_is_not_an_inlet() {
+        // 0.25 mm pixels: the right passage a 6 × 6 block (2.25 mm²) in every
+        // slice; the left one 2 pixels (0.125 mm²) in slices 2 and 3, a
+        // 6 × 6 block from slice 4 on.
+        let mut c = Array3::<u8>::zeros((40, 12, 20));
+        for iy in 0..12 {
+            c.slice_mut(ndarray::s![5..11, iy, 7..13]).fill(1);
+            if iy >= 4 {
+                c.slice_mut(ndarray::s![29..35, iy, 7..13]).fill(2);
+            } else if iy >= 2 {
+                c.slice_mut(ndarray::s![30..32, iy, 9..10]).fill(2);
+            }
+        }
+        let stack = SliceStack {
+            classes: c,
+            origin_mm: [-4.875, -2.0, -2.0],
+            pixel_mm: 0.25,
+            spacing_mm: 1.0,
+            clipped_voxels: 0,
+        };
+        assert_eq!(side_areas_mm2(&stack, 2), [2.25, 0.125]);
+        assert_eq!(cut_slices(&stack, &SurfaceParams::default()).unwrap().0, 4);
+        let p = SurfaceParams {
+            inlet_y_mm: Some(0.0),
+            ..Default::default()
+        };
+        let e = surface_from_stack(&stack, 60.0, &p).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("cuts only 0.12 mm² of the left passage (a cap needs 1 mm²)"),
+            "{e}"
+        );
     }
 }
