@@ -43,9 +43,14 @@
 //! CT landmarks the aligned-median proxy is 0.809 only (CT masks: 0.789;
 //! label landmarks on the CT masks: 0.881; Python, 0.5 mm grid), so what is
 //! left is the landmarks.
+//! Session 19: both studies with `[template] iterations = 3` (the paper's
+//! step 5; the medoid is a near-tie and one pass leaves the average tied to
+//! it): airway 0.8167 (right 0.772, left 0.771, nasopharynx 0.857; 0.8261
+//! read 1 mm earlier). The label landmarks then no longer help (0.8147), so
+//! what is left is the masks: 57.9 mL against 49.5 mL.
 //!
-//! Two full runs (about 2 min 20 s on 2 cores). CI runs them and holds the
-//! agreement at its present 0.805 (a regression test of the CT path); the
+//! Two full runs (about 3 min on 2 cores). CI runs them and holds the
+//! agreement at its present 0.812 (a regression test of the CT path); the
 //! issue's 0.85 is the ignored test:
 //! `cargo test --release --test run_ct -- --ignored --nocapture`.
 
@@ -115,13 +120,16 @@ fn ct_study_runs_and_keeps_its_agreement_with_the_label_study() {
     };
     let d = airway_dice(&c);
     println!("Dice of the CT and label averages' median masks: {d:.4} (the issue's target 0.85)");
-    assert!(d >= 0.805, "Dice {d:.4} fell below the 0.809 of session 18");
+    assert!(
+        d >= 0.812,
+        "Dice {d:.4} fell below the 0.8167 of session 19"
+    );
     // The studies' landmarks differ by about a slice along y, no more.
     assert!(c["best_offset_mm"].as_f64().unwrap().abs() <= 2.0, "{c}");
 }
 
 #[test]
-#[ignore = "the issue's target, not met (0.809); two full studies (~2.5 min)"]
+#[ignore = "the issue's target, not met (0.817); two full studies (~3 min)"]
 fn ct_average_agrees_with_the_label_average_of_the_same_cases() {
     let Some(c) = ct_and_label_studies_compared() else {
         return;
