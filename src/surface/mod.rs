@@ -583,9 +583,10 @@ pub fn cut_slices(
     // plane the user set stays where it is and is checked by the caller.
     if params.inlet_y_mm.is_none() {
         let both = |iy: usize| {
-            side_areas_mm2(stack, iy)
+            let (comp, sides) = pixel_sides(stack, iy);
+            side_pixels(&comp, &sides)
                 .iter()
-                .all(|&a| a >= MIN_INLET_SIDE_MM2)
+                .all(|&n| n as f64 * stack.pixel_mm * stack.pixel_mm >= MIN_INLET_SIDE_MM2)
         };
         let start = inlet;
         while inlet + 2 < outlet && !both(inlet) {
@@ -621,15 +622,14 @@ pub fn cut_slices(
 /// of the default 0.25 mm grid; a real nostril's section is 30–100 mm².
 pub const MIN_INLET_SIDE_MM2: f64 = 1.0;
 
-/// Area (normalised mm²) of the right and left passages in slice `iy`: the
-/// pixels of the 8-connected components [`pixel_sides`] gives each side.
-fn side_areas_mm2(stack: &SliceStack, iy: usize) -> [f64; 2] {
-    let (comp, sides) = pixel_sides(stack, iy);
+/// Pixels of the right and left passages: those of the components that
+/// [`pixel_sides`] (`comp`, `sides`) gives each side.
+fn side_pixels(comp: &ndarray::Array2<usize>, sides: &[bool]) -> [usize; 2] {
     let mut px = [0usize; 2];
     for &c in comp.iter().filter(|&&c| c != usize::MAX) {
         px[usize::from(!sides[c])] += 1;
     }
-    px.map(|n| n as f64 * stack.pixel_mm * stack.pixel_mm)
+    px
 }
 
 /// 8-connected airway components of slice `iy`: component per pixel
@@ -853,16 +853,14 @@ fn build(
     if in_sides.is_empty() {
         return Err(misses("inlet", i_in, "no airway"));
     }
-    if !in_sides.iter().any(|&r| r) {
-        return Err(misses("inlet", i_in, "no right passage"));
+    let in_pixels = side_pixels(&in_comp, &in_sides);
+    for (n, side) in in_pixels.into_iter().zip(["right", "left"]) {
+        if n == 0 {
+            return Err(misses("inlet", i_in, &format!("no {side} passage")));
+        }
     }
-    if !in_sides.iter().any(|&r| !r) {
-        return Err(misses("inlet", i_in, "no left passage"));
-    }
-    for (area, side) in side_areas_mm2(stack, i_in)
-        .into_iter()
-        .zip(["right", "left"])
-    {
+    for (n, side) in in_pixels.into_iter().zip(["right", "left"]) {
+        let area = n as f64 * stack.pixel_mm * stack.pixel_mm;
         if area < MIN_INLET_SIDE_MM2 {
             return Err(misses(
                 "inlet",
@@ -1123,17 +1121,10 @@ fn build(
 
     // Cap reports.
     let px_area = (stack.pixel_mm * k).powi(2);
-    let side_area = |right: bool| -> f64 {
-        in_comp
-            .iter()
-            .filter(|&&c| c != usize::MAX && in_sides[c] == right)
-            .count() as f64
-            * px_area
-    };
     let mut caps = Vec::new();
     for (patch, slice, stack_area) in [
-        (Patch::InletRight, i_in, side_area(true)),
-        (Patch::InletLeft, i_in, side_area(false)),
+        (Patch::InletRight, i_in, in_pixels[0] as f64 * px_area),
+        (Patch::InletLeft, i_in, in_pixels[1] as f64 * px_area),
         (Patch::Outlet, i_out, stack.area_mm2(i_out) * k * k),
     ] {
         let fs: Vec<[u32; 3]> = mesh
@@ -1344,7 +1335,8 @@ mod inlet_tests {
             spacing_mm: 1.0,
             clipped_voxels: 0,
         };
-        assert_eq!(side_areas_mm2(&stack, 2), [2.25, 0.125]);
+        let (comp, sides) = pixel_sides(&stack, 2);
+        assert_eq!(side_pixels(&comp, &sides), [36, 2], "2.25 and 0.125 mm²");
         assert_eq!(cut_slices(&stack, &SurfaceParams::default()).unwrap().0, 4);
         let p = SurfaceParams {
             inlet_y_mm: Some(0.0),
