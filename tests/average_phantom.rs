@@ -245,3 +245,57 @@ fn average_is_identical_with_one_and_two_threads() {
     let tb = std::fs::read(dir.path().join("two/tables/control_points.csv")).unwrap();
     assert_eq!(ta, tb);
 }
+
+/// First and last slice key of a stack file that holds airway.
+fn key_range(path: &Path) -> (i64, i64) {
+    let a = areas(path);
+    let mut held = a.iter().filter(|(_, n)| **n > 0).map(|(k, _)| *k);
+    let first = held.next().expect("airway in the stack");
+    (first, held.next_back().unwrap_or(first))
+}
+
+/// `[template] extent`: by default the average covers the slice positions
+/// where at least half of the subjects have airway, whatever the template
+/// subject's own extent; `extent = "template"` keeps the template's.
+#[test]
+fn the_average_covers_where_half_the_subjects_have_airway() {
+    use rhinomorph::template::Extent;
+    let dir = tempfile::tempdir().unwrap();
+    let (mut s, _) = study(dir.path(), 6, vec![10.0]);
+    s.template.extent = Extent::Template;
+    let o = run(&s).unwrap();
+    let ranges: Vec<(String, (i64, i64))> = o
+        .prepared
+        .iter()
+        .map(|p| (p.id.clone(), key_range(&p.stack_path)))
+        .collect();
+    // The population's range, counted here from the subjects' stacks.
+    let (lo, hi) = (-200..200)
+        .filter(|k| {
+            2 * ranges
+                .iter()
+                .filter(|(_, r)| (r.0..=r.1).contains(k))
+                .count()
+                >= 6
+        })
+        .fold((i64::MAX, i64::MIN), |(a, b), k| (a.min(k), b.max(k)));
+    // The subject whose extent differs most from it becomes the template.
+    let (id, own) = ranges
+        .iter()
+        .max_by_key(|(_, r)| (r.0 - lo).abs() + (r.1 - hi).abs())
+        .unwrap()
+        .clone();
+    println!(
+        "population y {lo}…{hi}; template {id} y {}…{}",
+        own.0, own.1
+    );
+    assert_ne!(own, (lo, hi), "the cohort's extents all agree: no test");
+    s.template.subject = Some(id);
+    let avg = s.out.join("stacks").join("average.nrrd");
+    run(&s).unwrap();
+    assert_eq!(key_range(&avg), own, "extent = template");
+    s.template.extent = Extent::Population;
+    let o = run(&s).unwrap();
+    assert_eq!(key_range(&avg), (lo, hi), "extent = population");
+    assert_eq!(o.template.len() as i64, hi - lo + 1);
+}

@@ -48,9 +48,14 @@
 //! it): airway 0.8167 (right 0.772, left 0.771, nasopharynx 0.857; 0.8261
 //! read 1 mm earlier). The label landmarks then no longer help (0.8147), so
 //! what is left is the masks: 57.9 mL against 49.5 mL.
+//! Session 20: both averages over the population's extent (`[template]
+//! extent`, the default: where at least half of the subjects have airway,
+//! y −20…89 and −21…88 mm, 110 slices each, where the templates gave 107 and
+//! 104): airway 0.8205 (right 0.772, left 0.771, nasopharynx 0.866; 0.8274
+//! read 1 mm earlier).
 //!
 //! Two full runs (about 3 min on 2 cores). CI runs them and holds the
-//! agreement at its present 0.812 (a regression test of the CT path); the
+//! agreement at its present 0.816 (a regression test of the CT path); the
 //! issue's 0.85 is the ignored test:
 //! `cargo test --release --test run_ct -- --ignored --nocapture`.
 
@@ -121,15 +126,15 @@ fn ct_study_runs_and_keeps_its_agreement_with_the_label_study() {
     let d = airway_dice(&c);
     println!("Dice of the CT and label averages' median masks: {d:.4} (the issue's target 0.85)");
     assert!(
-        d >= 0.812,
-        "Dice {d:.4} fell below the 0.8167 of session 19"
+        d >= 0.816,
+        "Dice {d:.4} fell below the 0.8205 of session 20"
     );
     // The studies' landmarks differ by about a slice along y, no more.
     assert!(c["best_offset_mm"].as_f64().unwrap().abs() <= 2.0, "{c}");
 }
 
 #[test]
-#[ignore = "the issue's target, not met (0.817); two full studies (~3 min)"]
+#[ignore = "the issue's target, not met (0.821); two full studies (~3 min)"]
 fn ct_average_agrees_with_the_label_average_of_the_same_cases() {
     let Some(c) = ct_and_label_studies_compared() else {
         return;

@@ -1,5 +1,6 @@
 //! The study-level average (paper, *Matching procedure*, steps 1–5):
-//! per-subject stacks and labelled skeletons, the medoid symmetric template,
+//! per-subject stacks and labelled skeletons, the medoid symmetric template
+//! over the population's extent (`[template] extent`),
 //! TPS-RPM registrations for the study's λ and for the overlap study (every
 //! λ of `register.lambdas`, `rigid`, `none`), mean control points, warped
 //! coverage counts, the median mask and the frequency atlas.
@@ -27,10 +28,14 @@ use crate::report::table::Table;
 use crate::skeleton::SkeletonParams;
 use crate::skeleton::stack::{SliceSkeleton, slice_geometry};
 use crate::slice::{SliceParams, SliceStack};
-use crate::template::{TemplateParams, TemplateSlice, check_symmetric_grid, medoid, symmetrise};
+use crate::template::{
+    Extent, TemplateParams, TemplateSlice, check_symmetric_grid, medoid, population_range,
+    slice_key, symmetrise,
+};
 use anyhow::Context;
 use ndarray::{Array3, Axis};
 use rayon::prelude::*;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// What the average needs of a study.
@@ -244,6 +249,125 @@ pub fn template_from_stack(
         .collect())
 }
 
+/// The template over the population's extent ([`Extent::Population`]):
+/// the template subject's slices inside [`population_range`], and at the
+/// positions there where it has no airway a slice built from the aligned
+/// median of the subjects that do (identity warps; the classes of the
+/// median mask made symmetric). A position whose median is empty is not
+/// filled, and the range is then the longest run of positions without a
+/// gap. Reads one subject stack at a time.
+fn over_population_extent(
+    template: Vec<TemplateSlice>,
+    prepared: &[Prepared],
+    targets: &[SubjectTargets],
+    study: &AverageStudy,
+    like: &SliceStack,
+) -> anyhow::Result<Vec<TemplateSlice>> {
+    let spacing = study.slice.spacing_mm;
+    let key = |y: f64| slice_key(y, spacing);
+    let Some((lo, hi)) = population_range(targets.iter().map(|t| &t.present), targets.len()) else {
+        return Ok(template);
+    };
+    let (t_lo, t_hi) = match (template.first(), template.last()) {
+        (Some(a), Some(b)) => (key(a.y_mm), key(b.y_mm)),
+        _ => (lo, hi),
+    };
+    let mut slices: BTreeMap<i64, TemplateSlice> = template
+        .into_iter()
+        .filter(|t| (lo..=hi).contains(&key(t.y_mm)))
+        .map(|t| (key(t.y_mm), t))
+        .collect();
+    let missing: Vec<i64> = (lo..=hi).filter(|k| !slices.contains_key(k)).collect();
+    let grid = stack_grid(like);
+    let mut filled = 0usize;
+    if !missing.is_empty() {
+        let y_mm: Vec<f64> = missing.iter().map(|&k| k as f64 * spacing).collect();
+        let mut cov = Coverage::new(grid, y_mm.clone());
+        let identity = || crate::average::backward_map(&[], &[], Deformation::None);
+        for p in prepared {
+            let stack = read_stack(&p.stack_path)?;
+            let by_key: BTreeMap<i64, usize> =
+                (0..stack.len()).map(|i| (key(stack.y_mm(i)), i)).collect();
+            let sub_grid = stack_grid(&stack);
+            let images: Vec<Option<crate::average::warp::SliceImage<'_>>> = missing
+                .iter()
+                .map(|k| {
+                    let &i = by_key.get(k)?;
+                    let classes = stack.classes.index_axis(Axis(1), i);
+                    classes
+                        .iter()
+                        .any(|c| *c != 0)
+                        .then_some(crate::average::warp::SliceImage {
+                            classes,
+                            grid: sub_grid,
+                        })
+                })
+                .collect();
+            let maps: Vec<_> = images
+                .iter()
+                .map(|im| im.as_ref().and(identity()))
+                .collect();
+            cov.add(&images, &maps, study.average.warp_grid_px);
+        }
+        let median = cov.median(0.5, 0.0);
+        let g = slice_geometry(like);
+        let built: Vec<(i64, Option<TemplateSlice>)> = missing
+            .par_iter()
+            .enumerate()
+            .map(|(j, &k)| {
+                let sym = symmetrise(median.index_axis(Axis(1), j), study.template.mirror_side);
+                if sym.iter().all(|c| *c == 0) {
+                    return Ok((k, None));
+                }
+                let t = TemplateSlice::build(
+                    sym,
+                    &g,
+                    y_mm[j],
+                    &study.skeleton,
+                    &study.template,
+                    study.register.point_spacing_mm,
+                    study.register.min_thickness_mm,
+                )?;
+                Ok((k, (t.skeleton.airway_pixels > 0).then_some(t)))
+            })
+            .collect::<Result<_, crate::template::TemplateError>>()?;
+        for (k, t) in built {
+            if let Some(t) = t {
+                slices.insert(k, t);
+                filled += 1;
+            }
+        }
+    }
+    // The longest run of consecutive keys (the stack has no gaps).
+    let keys: Vec<i64> = slices.keys().copied().collect();
+    let (mut best, mut start) = ((0usize, 0usize), 0usize);
+    for i in 0..keys.len() {
+        if i > 0 && keys[i] != keys[i - 1] + 1 {
+            start = i;
+        }
+        if i + 1 - start > best.1 - best.0 {
+            best = (start, i + 1);
+        }
+    }
+    let run: Vec<TemplateSlice> = slices
+        .into_values()
+        .skip(best.0)
+        .take(best.1 - best.0)
+        .collect();
+    tracing::info!(
+        "template extent: y {}…{} mm, where at least half of the {} subjects have airway \
+         (the template subject's slices: y {}…{} mm); {filled} positions filled from the \
+         aligned median, {} slices in all",
+        lo as f64 * spacing,
+        hi as f64 * spacing,
+        targets.len(),
+        t_lo as f64 * spacing,
+        t_hi as f64 * spacing,
+        run.len()
+    );
+    Ok(run)
+}
+
 fn template_stack(template: &[TemplateSlice], like: &SliceStack) -> SliceStack {
     let (nx, _, nz) = like.classes.dim();
     let mut c = Array3::<u8>::zeros((nx, template.len(), nz));
@@ -353,6 +477,9 @@ pub fn run_staged(
     let template_subject = prepared[m].id.clone();
     let medoid_stack = read_stack(&prepared[m].stack_path)?;
     let mut template = template_from_stack(&medoid_stack, study)?;
+    if study.template.extent == Extent::Population {
+        template = over_population_extent(template, &prepared, &targets, study, &medoid_stack)?;
+    }
     let grid = stack_grid(&medoid_stack);
     let mut warnings = Vec::new();
     if study.template.subject.is_none() {

@@ -21,7 +21,14 @@
 //!    fixed landmarks), which become semilandmarks in the shape analysis.
 //!    Nasopharynx slices (only the common side) are placed by the alignment
 //!    only (see [`TemplateSlice::build`]).
-//! 4. The paper's step 5 (the skeleton of the median mask becomes the next
+//! 4. **Extent** ([`Extent`], `extent`): by default the template covers the
+//!    slice positions where at least half of the subjects have airway
+//!    ([`population_range`]), not the template subject's own: its slices
+//!    outside are dropped, and positions inside that it lacks get a slice
+//!    made the same way from the subjects' aligned median
+//!    (`pipeline::average`). So the average's extent is the population's,
+//!    not an accident of which subject won the medoid.
+//! 5. The paper's step 5 (the skeleton of the median mask becomes the next
 //!    template) is run by the `average` stage `iterations − 1` times; the
 //!    median mask is made symmetric the same way.
 
@@ -75,6 +82,50 @@ pub struct TemplateParams {
     /// their averages differ only by what the pipelines see.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub subject: Option<String>,
+    /// Which slice positions the template, and so the average, covers.
+    pub extent: Extent,
+}
+
+/// The slice positions of the template (`[template] extent`).
+///
+/// The paper registers every subject to the slices of one template subject,
+/// so the average ends where that subject's airway ends. With a template
+/// chosen from the data that extent is an accident of the choice: the
+/// 27-case NasalSeg study on its medoid P055 and on the runner-up P127
+/// (0.4 % apart, three iterations) has 95 and 109 slices, and the two
+/// averages agree at Dice 0.917 (nasopharynx 0.83); over the population's
+/// extent both have 107 slices and agree at 0.972 (nasopharynx 0.993).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Extent {
+    /// The positions where at least half of the subjects have airway
+    /// ([`population_range`]): the template subject's slices there, and
+    /// where it has none, the symmetric aligned median of the subjects
+    /// present (the median an average by alignment alone would give).
+    #[default]
+    Population,
+    /// The template subject's own slices (the paper).
+    Template,
+}
+
+/// The first and last slice key at which at least half of the `n`
+/// subjects have airway (`present[k]`: subject k's keys with airway);
+/// `None` when there is no such key. Keys between them where fewer do are
+/// inside the range: the range is the median subject's extent, not a
+/// vote per slice.
+pub fn population_range<'a, I>(present: I, n: usize) -> Option<(i64, i64)>
+where
+    I: IntoIterator<Item = &'a std::collections::BTreeSet<i64>>,
+{
+    let mut count: BTreeMap<i64, usize> = BTreeMap::new();
+    for keys in present {
+        for &k in keys {
+            *count.entry(k).or_default() += 1;
+        }
+    }
+    let mut held = count.iter().filter(|(_, c)| 2 * **c >= n).map(|(k, _)| *k);
+    let first = held.next()?;
+    Some((first, held.next_back().unwrap_or(first)))
 }
 
 impl Default for TemplateParams {
@@ -86,6 +137,7 @@ impl Default for TemplateParams {
             missing_slice_penalty_mm: 5.0,
             merge_mm: 0.5,
             subject: None,
+            extent: Extent::Population,
         }
     }
 }
@@ -440,6 +492,27 @@ pub fn template_points(s: &TemplateSlice) -> &[SkeletonPoint] {
 mod tests {
     use super::*;
     use ndarray::Array2;
+
+    #[test]
+    fn the_population_range_is_where_half_the_subjects_have_airway() {
+        let keys = |a: i64, b: i64| (a..=b).collect::<std::collections::BTreeSet<i64>>();
+        let four = [keys(0, 10), keys(2, 12), keys(-3, 8), keys(5, 20)];
+        // −3…−1: one subject; 0: two; 12: two (2nd, 4th); 13…20: one.
+        assert_eq!(population_range(&four, 4), Some((0, 12)));
+        // Three of five must hold a key: 2…10.
+        let five = [
+            keys(0, 10),
+            keys(2, 12),
+            keys(-3, 8),
+            keys(5, 20),
+            keys(30, 31),
+        ];
+        assert_eq!(population_range(&five, 5), Some((2, 10)));
+        assert_eq!(population_range(&four[..1], 1), Some((0, 10)));
+        assert_eq!(population_range(&[], 0), None);
+        let apart = [keys(0, 1), keys(5, 6), keys(9, 9)];
+        assert_eq!(population_range(&apart, 3), None);
+    }
 
     #[test]
     fn symmetrise_mirrors_the_right_side() {
