@@ -294,7 +294,10 @@ fn landmarks_command_takes_the_study_s_ams_rule() {
 /// 3–5 on the native grid. Measured (session 12): `drop_sinuses` alone mean
 /// 0.817 (0.702–0.904); with the roof 0.837 (P001 0.817 → 0.861, P119
 /// 0.845 → 0.883; no case lower by more than 0.001); with the slits 0.847
-/// (P044 0.757 → 0.823, P059 0.785 → 0.816; P119 0.883 → 0.854).
+/// (P044 0.757 → 0.823, P059 0.785 → 0.816; P119 0.883 → 0.854). Then
+/// the high cells that are pieces of their own in a coronal plane
+/// ([`rhinomorph::align::ct::drop_high_islands`], session 20; the study's
+/// floor AMS, which the roof and the slits do not read).
 #[test]
 fn ct_roof_cells_and_slits_bring_the_mask_nearer_the_labels() {
     let Some(root) = common::shared("data/nasalseg") else {
@@ -304,13 +307,15 @@ fn ct_roof_cells_and_slits_bring_the_mask_nearer_the_labels() {
         drop_sinuses: true,
         ..Default::default()
     };
-    let scores: Vec<[f64; 3]> = common::NASALSEG_CT_IDS
+    let scores: Vec<[f64; 4]> = common::NASALSEG_CT_IDS
         .par_iter()
         .map(|id| {
             let (ct, labels) = common::nasalseg_ct_case(&root, id);
             let (m, _) = mask::from_ct(&ct, &params).unwrap();
             let (d, _) = rhinomorph::align::ct::drop_sinuses(&m, &params).unwrap();
-            let lm = rhinomorph::align::ct::from_ct(&ct, &d).unwrap();
+            let lm =
+                rhinomorph::align::ct::from_ct_with(&ct, &d, rhinomorph::align::ct::CtAms::Floor)
+                    .unwrap();
             let (r, n_roof) = rhinomorph::align::ct::drop_roof_cells(&d, &lm);
             let (s, n_slit) = rhinomorph::prep::slits::grow_into_slits(
                 &r,
@@ -318,23 +323,32 @@ fn ct_roof_cells_and_slits_bring_the_mask_nearer_the_labels() {
                 &rhinomorph::prep::slits::SlitParams::default(),
                 rhinomorph::prep::slits::unsided,
             );
-            let dice = [&d, &r, &s].map(|m| dice_with_airway_labels(m, &labels));
+            let (h, n_high) = rhinomorph::align::ct::drop_high_islands(&s, &lm);
+            let dice = [&d, &r, &s, &h].map(|m| dice_with_airway_labels(m, &labels));
             eprintln!(
-                "{id}: Dice {:.3} -> roof {:.3} ({n_roof} voxels) -> slits {:.3} ({n_slit} voxels)",
-                dice[0], dice[1], dice[2]
+                "{id}: Dice {:.3} -> roof {:.3} ({n_roof} voxels) -> slits {:.3} ({n_slit} voxels) -> high cells {:.4} ({n_high} voxels)",
+                dice[0], dice[1], dice[2], dice[3]
             );
             assert!(dice[1] >= dice[0] - 0.005, "{id}: roof {dice:?}");
             assert!(dice[2] >= dice[1] - 0.04, "{id}: slits {dice:?}");
             assert!(dice[2] >= 0.69, "{id}: {dice:?}");
+            assert!(dice[3] >= dice[2] - 0.003, "{id}: high cells {dice:?}");
             dice
         })
         .collect();
     let mean = |k: usize| scores.iter().map(|d| d[k]).sum::<f64>() / scores.len() as f64;
     eprintln!(
-        "mean Dice {:.4} -> roof {:.4} -> slits {:.4}",
+        "mean Dice {:.4} -> roof {:.4} -> slits {:.4} -> high cells {:.4}",
         mean(0),
         mean(1),
-        mean(2)
+        mean(2),
+        mean(3)
+    );
+    assert!(
+        mean(3) >= mean(2) + 0.006,
+        "high cells: {} -> {}",
+        mean(2),
+        mean(3)
     );
     assert!(
         mean(1) >= mean(0) + 0.015,

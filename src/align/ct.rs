@@ -317,8 +317,9 @@ pub fn drop_roof_cells(mask: &AirwayMask, lm: &Landmarks) -> (AirwayMask, usize)
 /// ([`drop_roof_cells`]), then the growth into thin slits of `ct`
 /// ([`crate::prep::slits`], after the landmarks: grown before them it moved
 /// the AMS of P001 from 4.2 to 6.5 mm off the label AMS and the study's
-/// Dice fell from 0.800 to 0.794); unsided. Also the voxels dropped as
-/// mouth air, dropped as roof cells, and added.
+/// Dice fell from 0.800 to 0.794), and last the high cells that are pieces
+/// of their own in a coronal plane ([`drop_high_islands`]); unsided. Also
+/// the voxels dropped as mouth air, as roof cells, as high cells, and added.
 pub fn finish_sinus_drop(
     mask: &AirwayMask,
     ct: &Volume<f32>,
@@ -338,7 +339,42 @@ pub fn finish_sinus_drop(
         &crate::prep::slits::SlitParams::default(),
         crate::prep::slits::unsided,
     );
-    (m, SinusFinish { oral, roof, added })
+    let (m, high) = drop_high_islands(&m, lm);
+    (
+        m,
+        SinusFinish {
+            oral,
+            roof,
+            added,
+            high,
+        },
+    )
+}
+
+/// The last step of [`finish_sinus_drop`]: the ethmoid cells that are
+/// pieces of their own in a coronal plane, wholly high (16 mm above the AMS,
+/// normalised) and off the septum (2 mm), between AMS and choana
+/// ([`crate::prep::islands::drop_high_islands`]); also the voxels dropped.
+/// Nothing is dropped when the landmarks give no frame.
+pub fn drop_high_islands(mask: &AirwayMask, lm: &Landmarks) -> (AirwayMask, usize) {
+    use crate::align::transform::{Alignment, NORMALISED_AMS_CHOANA_MM};
+    let Ok(frame) = Alignment::from_landmarks(lm, NORMALISED_AMS_CHOANA_MM) else {
+        return (mask.clone(), 0);
+    };
+    let pl = &lm.midsagittal;
+    crate::prep::islands::drop_high_islands(
+        mask,
+        |p| {
+            frame
+                .to_normalised(&crate::frame::LpsPoint::from_vector(p))
+                .mm
+        },
+        Vector3::from(pl.point),
+        Vector3::from(pl.normal).normalize(),
+        [0.0, NORMALISED_AMS_CHOANA_MM],
+        crate::prep::islands::HIGH_ISLAND_RISE_MM,
+        crate::prep::islands::HIGH_ISLAND_LATERAL_MM,
+    )
 }
 
 /// What [`finish_sinus_drop`] changed, in voxels.
@@ -350,6 +386,8 @@ pub struct SinusFinish {
     pub roof: usize,
     /// Added by the growth into thin slits.
     pub added: usize,
+    /// Dropped as ethmoid cells, pieces of their own high in a coronal plane.
+    pub high: usize,
 }
 
 /// [`from_ct`] with the AMS taken as `ams` says.

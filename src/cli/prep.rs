@@ -274,10 +274,11 @@ impl InputArgs {
                     let ct = loaded.ct.as_ref().expect("a CT input keeps its volume");
                     let (m, f) = crate::align::ct::finish_sinus_drop(&loaded.mask, ct, &lm);
                     tracing::info!(
-                        "{}: {} voxels of mouth air and {} of ethmoid cells under the roof dropped, {} voxels of thin slits added",
+                        "{}: {} voxels of mouth air, {} of ethmoid cells under the roof and {} of high cells dropped, {} voxels of thin slits added",
                         ctx(&self.input),
                         f.oral,
                         f.roof,
+                        f.high,
                         f.added
                     );
                     loaded.mask = m;

@@ -182,6 +182,107 @@ pub fn drop_roof_cells(
     )
 }
 
+/// How far (mm of the normalised frame) above the AMS the lowest voxel of
+/// a piece of air must lie for [`drop_high_islands`].
+pub const HIGH_ISLAND_RISE_MM: f64 = 16.0;
+
+/// How far (mm) from the mid-sagittal plane the nearest voxel of a piece of
+/// air must lie for [`drop_high_islands`].
+pub const HIGH_ISLAND_LATERAL_MM: f64 = 2.0;
+
+/// `mask` without the ethmoid cells that are pieces of their own in a
+/// coronal plane but rise too little above the cavities' centroid for
+/// [`drop_islands_above`]; also the number of voxels dropped.
+///
+/// Per coronal plane (the array axis nearest LPS y) the air is split into
+/// 8-connected pieces; a piece is dropped when its lowest voxel lies more
+/// than `rise_mm` above the AMS (`to_normalised`: LPS mm to the normalised
+/// frame, AMS at the origin, +z superior), its nearest voxel more than
+/// `lateral_mm` from the plane through `point` with unit `normal` (the
+/// olfactory cleft hugs the septum), and its mean normalised y within
+/// `y_range_mm` (between AMS and choana: in front, the vestibule; behind,
+/// the nasopharynx). A plane holding one piece only is left alone.
+///
+/// Measured on the 9 NasalSeg CT cases (session 20, Python prototype of this
+/// rule on the study's finished masks, native grid, Dice with labels 3–5):
+/// mean 0.856 → 0.866, higher on 8 cases (P059 0.816 → 0.836, P105 0.838 →
+/// 0.853), P092 0.9002 → 0.8995; 12.1 mL dropped over the 9, of it 9.1 mL
+/// more than 2 mm from the labels and 1.6 mL labelled. Rises 8–20 mm and
+/// widths 1–3 mm all give a mean of 0.865–0.867.
+pub fn drop_high_islands<F>(
+    mask: &AirwayMask,
+    to_normalised: F,
+    point: Vector3<f64>,
+    normal: Vector3<f64>,
+    y_range_mm: [f64; 2],
+    rise_mm: f64,
+    lateral_mm: f64,
+) -> (AirwayMask, usize)
+where
+    F: Fn(Vector3<f64>) -> Vector3<f64>,
+{
+    let g = mask.classes.geometry;
+    let (ax, _) = g.axis_along(Vector3::y());
+    let mut data = mask.classes.data.clone();
+    let mut dropped = 0usize;
+    for t in 0..data.len_of(Axis(ax)) {
+        let layer = data.index_axis(Axis(ax), t);
+        if layer.iter().all(|v| *v == 0) {
+            continue;
+        }
+        let slab = layer.mapv(|v| v != 0).insert_axis(Axis(ax));
+        let c = components::label(&slab, Connectivity::TwentySix);
+        let n = c.sizes.len();
+        if n < 2 {
+            continue;
+        }
+        let mut lowest = vec![f64::INFINITY; n];
+        let mut nearest = vec![f64::INFINITY; n];
+        let mut y_sum = vec![0.0; n];
+        for (idx, &l) in c.labels.indexed_iter() {
+            if l == 0 {
+                continue;
+            }
+            let mut full = [idx.0, idx.1, idx.2];
+            full[ax] = t;
+            let p = g
+                .index_to_world(Vector3::new(full[0] as f64, full[1] as f64, full[2] as f64))
+                .mm;
+            let q = to_normalised(p);
+            let k = l as usize - 1;
+            lowest[k] = lowest[k].min(q.z);
+            nearest[k] = nearest[k].min(normal.dot(&(p - point)).abs());
+            y_sum[k] += q.y;
+        }
+        let drop: Vec<bool> = (0..n)
+            .map(|k| {
+                let y = y_sum[k] / c.sizes[k] as f64;
+                lowest[k] > rise_mm
+                    && nearest[k] > lateral_mm
+                    && (y_range_mm[0]..=y_range_mm[1]).contains(&y)
+            })
+            .collect();
+        if !drop.iter().any(|d| *d) {
+            continue;
+        }
+        let labels = c.labels.index_axis(Axis(ax), 0);
+        Zip::from(data.index_axis_mut(Axis(ax), t))
+            .and(&labels)
+            .for_each(|v, &l| {
+                if l != 0 && drop[l as usize - 1] {
+                    *v = 0;
+                    dropped += 1;
+                }
+            });
+    }
+    (
+        AirwayMask {
+            classes: crate::volume::Volume { data, geometry: g },
+        },
+        dropped,
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -221,5 +322,41 @@ mod tests {
             k.iter().filter(|v| **v != 0).count(),
             air.iter().filter(|v| **v).count() - 48
         );
+    }
+
+    /// Mid-sagittal plane x = 10 (1 mm voxels, the normalised frame the
+    /// scan's own: AMS at the origin). Two cavities from the floor (z 0–21),
+    /// and pieces high up: in planes y 3–6 a cell 6–7 mm lateral (z 18–21,
+    /// dropped) and a cleft 1 mm from the plane (z 17–21, kept), and in
+    /// planes y 12–13, outside the AMS–choana range, the same cell (kept).
+    #[test]
+    fn a_high_lateral_piece_is_dropped_and_the_cleft_by_the_septum_kept() {
+        let mut air = Array3::from_elem((21, 16, 24), false);
+        air.slice_mut(s![6..8, .., 0..22]).fill(true);
+        air.slice_mut(s![13..15, .., 0..22]).fill(true);
+        air.slice_mut(s![3..5, 3..7, 18..22]).fill(true); // cell, 6–7 mm from the plane
+        air.slice_mut(s![11..12, 3..7, 17..22]).fill(true); // cleft beside the septum
+        air.slice_mut(s![3..5, 12..14, 18..22]).fill(true); // a cell outside the y range
+        let g = Geometry::from_spacing([1.0; 3], [0.0; 3]).unwrap();
+        let m = AirwayMask {
+            classes: Volume {
+                data: air.mapv(|a| if a { AirwayClass::Air as u8 } else { 0 }),
+                geometry: g,
+            },
+        };
+        let (d, n) = drop_high_islands(
+            &m,
+            |p| p,
+            Vector3::new(10.0, 0.0, 0.0),
+            Vector3::x(),
+            [0.0, 10.0],
+            HIGH_ISLAND_RISE_MM,
+            HIGH_ISLAND_LATERAL_MM,
+        );
+        let k = d.classes.data;
+        assert!(k.slice(s![3..5, 3..7, 18..22]).iter().all(|v| *v == 0));
+        assert!(k.slice(s![11..12, 3..7, 17..22]).iter().all(|v| *v != 0));
+        assert!(k.slice(s![3..5, 12..14, 18..22]).iter().all(|v| *v != 0));
+        assert_eq!(n, 2 * 4 * 4);
     }
 }
