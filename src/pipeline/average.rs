@@ -20,6 +20,7 @@
 use super::prepare::{Input, Prepared, prepare, read_stack, write_stack};
 use super::skeleton_spill::SkeletonSpill;
 use crate::average::run::{Pass, SubjectTargets, add_subject, register_all, stack_grid};
+use crate::average::warp::SliceImage;
 use crate::average::{AverageParams, Coverage};
 use crate::io::ReadLimits;
 use crate::register::{Deformation, RegisterParams};
@@ -251,11 +252,10 @@ pub fn template_from_stack(
 
 /// The template over the population's extent ([`Extent::Population`]):
 /// the template subject's slices inside [`population_range`], and at the
-/// positions there where it has no airway a slice built from the aligned
-/// median of the subjects that do (identity warps; the classes of the
-/// median mask made symmetric). A position whose median is empty is not
-/// filled, and the range is then the longest run of positions without a
-/// gap. Reads one subject stack at a time.
+/// positions there where it has no airway a slice built from the subjects'
+/// [`aligned_median`] (made symmetric). A position whose median is empty is
+/// not filled, and the range is then the longest run of positions without
+/// a gap.
 fn over_population_extent(
     template: Vec<TemplateSlice>,
     prepared: &[Prepared],
@@ -268,9 +268,9 @@ fn over_population_extent(
     let Some((lo, hi)) = population_range(targets.iter().map(|t| &t.present), targets.len()) else {
         return Ok(template);
     };
-    let (t_lo, t_hi) = match (template.first(), template.last()) {
-        (Some(a), Some(b)) => (key(a.y_mm), key(b.y_mm)),
-        _ => (lo, hi),
+    let own = match (template.first(), template.last()) {
+        (Some(a), Some(b)) => format!("y {}…{} mm", a.y_mm, b.y_mm),
+        _ => "none".into(),
     };
     let mut slices: BTreeMap<i64, TemplateSlice> = template
         .into_iter()
@@ -278,94 +278,105 @@ fn over_population_extent(
         .map(|t| (key(t.y_mm), t))
         .collect();
     let missing: Vec<i64> = (lo..=hi).filter(|k| !slices.contains_key(k)).collect();
-    let grid = stack_grid(like);
-    let mut filled = 0usize;
-    if !missing.is_empty() {
-        let y_mm: Vec<f64> = missing.iter().map(|&k| k as f64 * spacing).collect();
-        let mut cov = Coverage::new(grid, y_mm.clone());
-        let identity = || crate::average::backward_map(&[], &[], Deformation::None);
-        for p in prepared {
-            let stack = read_stack(&p.stack_path)?;
-            let by_key: BTreeMap<i64, usize> =
-                (0..stack.len()).map(|i| (key(stack.y_mm(i)), i)).collect();
-            let sub_grid = stack_grid(&stack);
-            let images: Vec<Option<crate::average::warp::SliceImage<'_>>> = missing
-                .iter()
-                .map(|k| {
-                    let &i = by_key.get(k)?;
-                    let classes = stack.classes.index_axis(Axis(1), i);
-                    classes
-                        .iter()
-                        .any(|c| *c != 0)
-                        .then_some(crate::average::warp::SliceImage {
-                            classes,
-                            grid: sub_grid,
-                        })
-                })
-                .collect();
-            let maps: Vec<_> = images
-                .iter()
-                .map(|im| im.as_ref().and(identity()))
-                .collect();
-            cov.add(&images, &maps, study.average.warp_grid_px);
-        }
-        let median = cov.median(0.5, 0.0);
-        let g = slice_geometry(like);
-        let built: Vec<(i64, Option<TemplateSlice>)> = missing
-            .par_iter()
-            .enumerate()
-            .map(|(j, &k)| {
-                let sym = symmetrise(median.index_axis(Axis(1), j), study.template.mirror_side);
-                if sym.iter().all(|c| *c == 0) {
-                    return Ok((k, None));
-                }
-                let t = TemplateSlice::build(
-                    sym,
-                    &g,
-                    y_mm[j],
-                    &study.skeleton,
-                    &study.template,
-                    study.register.point_spacing_mm,
-                    study.register.min_thickness_mm,
-                )?;
-                Ok((k, (t.skeleton.airway_pixels > 0).then_some(t)))
-            })
-            .collect::<Result<_, crate::template::TemplateError>>()?;
-        for (k, t) in built {
-            if let Some(t) = t {
-                slices.insert(k, t);
-                filled += 1;
+    let median = aligned_median(prepared, &missing, study, like)?;
+    let g = slice_geometry(like);
+    let built: Vec<Option<TemplateSlice>> = missing
+        .par_iter()
+        .enumerate()
+        .map(|(j, &k)| {
+            let sym = symmetrise(median.index_axis(Axis(1), j), study.template.mirror_side);
+            if sym.iter().all(|c| *c == 0) {
+                return Ok(None);
             }
-        }
-    }
-    // The longest run of consecutive keys (the stack has no gaps).
+            let t = TemplateSlice::build(
+                sym,
+                &g,
+                k as f64 * spacing,
+                &study.skeleton,
+                &study.template,
+                study.register.point_spacing_mm,
+                study.register.min_thickness_mm,
+            )?;
+            Ok((t.skeleton.airway_pixels > 0).then_some(t))
+        })
+        .collect::<Result<_, crate::template::TemplateError>>()?;
+    let filled = built.iter().flatten().count();
+    slices.extend(built.into_iter().flatten().map(|t| (key(t.y_mm), t)));
     let keys: Vec<i64> = slices.keys().copied().collect();
-    let (mut best, mut start) = ((0usize, 0usize), 0usize);
+    let run = longest_run(&keys);
+    let slices: Vec<TemplateSlice> = slices
+        .into_values()
+        .skip(run.start)
+        .take(run.len())
+        .collect();
+    tracing::info!(
+        "template extent: y {}…{} mm, where at least half of the {} subjects have airway \
+         (the template subject's slices: {own}); {filled} positions filled from the aligned \
+         median, {} slices in all",
+        lo as f64 * spacing,
+        hi as f64 * spacing,
+        targets.len(),
+        slices.len()
+    );
+    Ok(slices)
+}
+
+/// The median mask of the subjects aligned only (identity warps) at the
+/// slice positions `keys`, `[[ix, j, iz]]` on the grid of `like`: at each,
+/// of the subjects with airway there (`[average] median_fraction` of them).
+/// Reads one subject stack at a time.
+fn aligned_median(
+    prepared: &[Prepared],
+    keys: &[i64],
+    study: &AverageStudy,
+    like: &SliceStack,
+) -> anyhow::Result<Array3<u8>> {
+    let spacing = study.slice.spacing_mm;
+    let y_mm: Vec<f64> = keys.iter().map(|&k| k as f64 * spacing).collect();
+    let mut cov = Coverage::new(stack_grid(like), y_mm);
+    if keys.is_empty() {
+        return Ok(cov.median(study.average.median_fraction, 0.0));
+    }
+    for p in prepared {
+        let stack = read_stack(&p.stack_path)?;
+        let by_key: BTreeMap<i64, usize> = (0..stack.len())
+            .map(|i| (slice_key(stack.y_mm(i), spacing), i))
+            .collect();
+        let grid = stack_grid(&stack);
+        let images: Vec<Option<SliceImage<'_>>> = keys
+            .iter()
+            .map(|k| {
+                let classes = stack.classes.index_axis(Axis(1), *by_key.get(k)?);
+                classes
+                    .iter()
+                    .any(|c| *c != 0)
+                    .then_some(SliceImage { classes, grid })
+            })
+            .collect();
+        let maps: Vec<_> = images
+            .iter()
+            .map(|im| {
+                im.as_ref()
+                    .and(crate::average::backward_map(&[], &[], Deformation::None))
+            })
+            .collect();
+        cov.add(&images, &maps, study.average.warp_grid_px);
+    }
+    Ok(cov.median(study.average.median_fraction, 0.0))
+}
+
+/// The index range of the longest run of consecutive values in sorted `keys`.
+fn longest_run(keys: &[i64]) -> std::ops::Range<usize> {
+    let (mut best, mut start) = (0..0, 0);
     for i in 0..keys.len() {
         if i > 0 && keys[i] != keys[i - 1] + 1 {
             start = i;
         }
-        if i + 1 - start > best.1 - best.0 {
-            best = (start, i + 1);
+        if i + 1 - start > best.len() {
+            best = start..i + 1;
         }
     }
-    let run: Vec<TemplateSlice> = slices
-        .into_values()
-        .skip(best.0)
-        .take(best.1 - best.0)
-        .collect();
-    tracing::info!(
-        "template extent: y {}…{} mm, where at least half of the {} subjects have airway \
-         (the template subject's slices: y {}…{} mm); {filled} positions filled from the \
-         aligned median, {} slices in all",
-        lo as f64 * spacing,
-        hi as f64 * spacing,
-        targets.len(),
-        t_lo as f64 * spacing,
-        t_hi as f64 * spacing,
-        run.len()
-    );
-    Ok(run)
+    best
 }
 
 fn template_stack(template: &[TemplateSlice], like: &SliceStack) -> SliceStack {
@@ -1051,7 +1062,17 @@ fn agreement_table(rows: &[crate::average::agreement::AgreementRow]) -> Table {
 
 #[cfg(test)]
 mod tests {
-    use super::near_tie;
+    use super::{longest_run, near_tie};
+
+    #[test]
+    fn the_longest_run_of_consecutive_keys_is_found() {
+        assert_eq!(longest_run(&[]), 0..0);
+        assert_eq!(longest_run(&[4]), 0..1);
+        assert_eq!(longest_run(&[-3, -2, -1, 0, 1]), 0..5);
+        // 2…4 beats −5 and 7…8; the first of equal runs wins.
+        assert_eq!(longest_run(&[-5, 2, 3, 4, 7, 8]), 1..4);
+        assert_eq!(longest_run(&[1, 2, 5, 6]), 0..2);
+    }
 
     #[test]
     fn a_medoid_close_to_the_runner_up_is_a_near_tie() {
