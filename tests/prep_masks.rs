@@ -233,8 +233,10 @@ fn mask_command_drops_the_sinuses_when_asked() {
     );
     let dropped = ml[0] - ml[1];
     // Session 7 (chambers only): 9–11.5 mL; session 11 with the ethmoid
-    // islands: 14.47 mL; session 12 with the roof cells and the slits: 14.54 mL.
-    assert!((13.5..15.5).contains(&dropped), "dropped {dropped} mL");
+    // islands: 14.47 mL; session 12 with the roof cells and the slits: 14.54 mL;
+    // session 20 with the high cells (16 mm above this command's default bone
+    // AMS): 15.56 mL.
+    assert!((14.8..16.3).contains(&dropped), "dropped {dropped} mL");
 }
 
 /// `rhinomorph landmarks --kind ct --drop-sinuses --ams floor` gives the
