@@ -39,6 +39,41 @@ pub fn drop_islands_above(
     normal: Vector3<f64>,
     rise_mm: f64,
 ) -> (AirwayMask, usize) {
+    drop_pieces_per_plane(mask, |sizes, voxels| {
+        let n = sizes.len();
+        let mut per_side = vec![[0usize; 2]; n];
+        let mut height_sum = vec![0.0; n];
+        for &(k, p) in voxels {
+            per_side[k][usize::from(normal.dot(&(p - point)) >= 0.0)] += 1;
+            height_sum[k] += p.z;
+        }
+        let centroid = |k: usize| height_sum[k] / sizes[k] as f64;
+        let mains: Vec<usize> = (0..2)
+            .filter_map(|s| {
+                (0..n)
+                    .filter(|&k| per_side[k][s] > 0)
+                    .max_by_key(|&k| (per_side[k][s], std::cmp::Reverse(k)))
+            })
+            .collect();
+        let top = mains
+            .iter()
+            .map(|&k| centroid(k))
+            .fold(f64::NEG_INFINITY, f64::max);
+        (0..n)
+            .map(|k| !mains.contains(&k) && centroid(k) > top + rise_mm)
+            .collect()
+    })
+}
+
+/// `mask` with the 8-connected pieces of air of each coronal plane (the
+/// array axis nearest LPS y) removed where `choose` says: it gets the
+/// pieces' sizes and every voxel as (piece, LPS mm) and returns one flag per
+/// piece. A plane holding one piece only is left alone. Also the number of
+/// voxels dropped.
+fn drop_pieces_per_plane<F>(mask: &AirwayMask, mut choose: F) -> (AirwayMask, usize)
+where
+    F: FnMut(&[usize], &[(usize, Vector3<f64>)]) -> Vec<bool>,
+{
     let g = mask.classes.geometry;
     let (ax, _) = g.axis_along(Vector3::y());
     let mut data = mask.classes.data.clone();
@@ -51,37 +86,23 @@ pub fn drop_islands_above(
         // One layer thick: 26-connectivity is 8-connectivity in the plane.
         let slab = layer.mapv(|v| v != 0).insert_axis(Axis(ax));
         let c = components::label(&slab, Connectivity::TwentySix);
-        let n = c.sizes.len();
-        let mut per_side = vec![[0usize; 2]; n];
-        let mut height_sum = vec![0.0; n];
-        for (idx, &l) in c.labels.indexed_iter() {
-            if l == 0 {
-                continue;
-            }
-            let mut full = [idx.0, idx.1, idx.2];
-            full[ax] = t;
-            let p = g
-                .index_to_world(Vector3::new(full[0] as f64, full[1] as f64, full[2] as f64))
-                .mm;
-            let k = l as usize - 1;
-            per_side[k][usize::from(normal.dot(&(p - point)) >= 0.0)] += 1;
-            height_sum[k] += p.z;
+        if c.sizes.len() < 2 {
+            continue;
         }
-        let centroid = |k: usize| height_sum[k] / c.sizes[k] as f64;
-        let mains: Vec<usize> = (0..2)
-            .filter_map(|s| {
-                (0..n)
-                    .filter(|&k| per_side[k][s] > 0)
-                    .max_by_key(|&k| (per_side[k][s], std::cmp::Reverse(k)))
+        let voxels: Vec<(usize, Vector3<f64>)> = c
+            .labels
+            .indexed_iter()
+            .filter(|(_, l)| **l != 0)
+            .map(|(idx, &l)| {
+                let mut full = [idx.0, idx.1, idx.2];
+                full[ax] = t;
+                let p = g
+                    .index_to_world(Vector3::new(full[0] as f64, full[1] as f64, full[2] as f64))
+                    .mm;
+                (l as usize - 1, p)
             })
             .collect();
-        let top = mains
-            .iter()
-            .map(|&k| centroid(k))
-            .fold(f64::NEG_INFINITY, f64::max);
-        let drop: Vec<bool> = (0..n)
-            .map(|k| !mains.contains(&k) && centroid(k) > top + rise_mm)
-            .collect();
+        let drop = choose(&c.sizes, &voxels);
         if !drop.iter().any(|d| *d) {
             continue;
         }
@@ -221,66 +242,26 @@ pub fn drop_high_islands<F>(
 where
     F: Fn(Vector3<f64>) -> Vector3<f64>,
 {
-    let g = mask.classes.geometry;
-    let (ax, _) = g.axis_along(Vector3::y());
-    let mut data = mask.classes.data.clone();
-    let mut dropped = 0usize;
-    for t in 0..data.len_of(Axis(ax)) {
-        let layer = data.index_axis(Axis(ax), t);
-        if layer.iter().all(|v| *v == 0) {
-            continue;
-        }
-        let slab = layer.mapv(|v| v != 0).insert_axis(Axis(ax));
-        let c = components::label(&slab, Connectivity::TwentySix);
-        let n = c.sizes.len();
-        if n < 2 {
-            continue;
-        }
+    drop_pieces_per_plane(mask, |sizes, voxels| {
+        let n = sizes.len();
         let mut lowest = vec![f64::INFINITY; n];
         let mut nearest = vec![f64::INFINITY; n];
         let mut y_sum = vec![0.0; n];
-        for (idx, &l) in c.labels.indexed_iter() {
-            if l == 0 {
-                continue;
-            }
-            let mut full = [idx.0, idx.1, idx.2];
-            full[ax] = t;
-            let p = g
-                .index_to_world(Vector3::new(full[0] as f64, full[1] as f64, full[2] as f64))
-                .mm;
+        for &(k, p) in voxels {
             let q = to_normalised(p);
-            let k = l as usize - 1;
             lowest[k] = lowest[k].min(q.z);
             nearest[k] = nearest[k].min(normal.dot(&(p - point)).abs());
             y_sum[k] += q.y;
         }
-        let drop: Vec<bool> = (0..n)
+        (0..n)
             .map(|k| {
-                let y = y_sum[k] / c.sizes[k] as f64;
+                let y = y_sum[k] / sizes[k] as f64;
                 lowest[k] > rise_mm
                     && nearest[k] > lateral_mm
                     && (y_range_mm[0]..=y_range_mm[1]).contains(&y)
             })
-            .collect();
-        if !drop.iter().any(|d| *d) {
-            continue;
-        }
-        let labels = c.labels.index_axis(Axis(ax), 0);
-        Zip::from(data.index_axis_mut(Axis(ax), t))
-            .and(&labels)
-            .for_each(|v, &l| {
-                if l != 0 && drop[l as usize - 1] {
-                    *v = 0;
-                    dropped += 1;
-                }
-            });
-    }
-    (
-        AirwayMask {
-            classes: crate::volume::Volume { data, geometry: g },
-        },
-        dropped,
-    )
+            .collect()
+    })
 }
 
 #[cfg(test)]
