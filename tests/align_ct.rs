@@ -81,7 +81,8 @@ fn ct_landmarks_agree_with_the_label_landmarks_of_the_same_case() {
     let ok: Vec<_> = rows.iter().filter(|r| r.1.is_finite()).collect();
     assert_eq!(ok.len(), 9, "only {} of 9 cases got CT landmarks", ok.len());
     for r in &ok {
-        // Measured: choana 1.9–4.4 mm (tracking), planes ≤ 6.8° (P044).
+        // Measured: choana 0.2–4.2 mm (the septum-share plane, session 21;
+        // 1.9–4.4 mm at the join), planes ≤ 6.8° (P044).
         assert!(
             r.2 < 5.0,
             "{}: CT choana {} mm off the label choana",

@@ -54,10 +54,16 @@
 //! 104): airway 0.8205 (right 0.772, left 0.771, nasopharynx 0.866; 0.8274
 //! read 1 mm earlier). With the high ethmoid cells dropped from the CT masks
 //! (`prep::islands::drop_high_islands`): 0.8292 (right 0.781, left 0.787;
-//! 0.8353 read 1 mm earlier).
+//! 0.8353 read 1 mm earlier). Session 21, the CT choana where the septum
+//! divides less than half of the height (`align::septum_share`; was the
+//! join, 0.0–5.3 mm in front of the label cut): 0.8419 (right 0.795, left
+//! 0.801, nasopharynx 0.878), best read at offset 0; 0.8497 over y ≤ 82 mm
+//! (the CT average ends 2 mm earlier, at 86 against 88 mm). Oracles on the
+//! masks: without the CT air more than 2 mm from the labels 0.858, with the
+//! label AMS 0.841 (no gain).
 //!
 //! Two full runs (about 3 min on 2 cores). CI runs them and holds the
-//! agreement at its present 0.824 (a regression test of the CT path); the
+//! agreement at its present 0.838 (a regression test of the CT path); the
 //! issue's 0.85 is the ignored test:
 //! `cargo test --release --test run_ct -- --ignored --nocapture`.
 
@@ -128,15 +134,15 @@ fn ct_study_runs_and_keeps_its_agreement_with_the_label_study() {
     let d = airway_dice(&c);
     println!("Dice of the CT and label averages' median masks: {d:.4} (the issue's target 0.85)");
     assert!(
-        d >= 0.824,
-        "Dice {d:.4} fell below the 0.8292 of session 20"
+        d >= 0.838,
+        "Dice {d:.4} fell below the 0.8419 of session 21"
     );
     // The studies' landmarks differ by about a slice along y, no more.
     assert!(c["best_offset_mm"].as_f64().unwrap().abs() <= 2.0, "{c}");
 }
 
 #[test]
-#[ignore = "the issue's target, not met (0.829); two full studies (~3 min)"]
+#[ignore = "the issue's target, not met (0.842); two full studies (~3 min)"]
 fn ct_average_agrees_with_the_label_average_of_the_same_cases() {
     let Some(c) = ct_and_label_studies_compared() else {
         return;

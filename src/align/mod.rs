@@ -5,6 +5,7 @@ pub mod air;
 pub mod ams;
 pub mod ct;
 pub mod landmarks;
+pub mod septum_share;
 pub mod track;
 pub mod transform;
 

@@ -24,13 +24,21 @@
 //!    NasalSeg P044 the left side was lost at the valve and the right one
 //!    took both vestibules through air under the nostrils (AMS–choana 45 mm
 //!    against 66 mm from the labels; 68 mm with the rule).
-//! 3. **Choana**: going posteriorly, the first plane where one component
-//!    overlaps both sides. The choana is the centroid of the interface between
-//!    the two sides' pixels in the plane before it and the merged component,
-//!    half a plane behind — the counterpart of the label path's interface
-//!    between the cavity labels and the nasopharynx label.
+//! 3. **Join**: going posteriorly, the first plane where one component
+//!    overlaps both sides (near the floor, beyond one- or two-pixel bridges).
 //! 4. **Nasopharynx**: from that plane on, posteriorly, what overlaps the
 //!    merged component.
+//! 5. **Choana**: the first plane from the join on where the septum divides
+//!    less than half of the airway's height ([`super::septum_share`]; the
+//!    vomer's free edge still divides the upper airway for a few mm behind
+//!    the join). The choana is the centroid of the tracked air in the plane
+//!    before it, half a plane behind — the counterpart of the label path's
+//!    interface between the cavity labels and the nasopharynx label, whose
+//!    cut the NasalSeg annotators put about there. On the 9 NasalSeg CT
+//!    cases it lies −1.8…+0.6 mm along y from the label choana (mean
+//!    |Δy| 0.53 mm; the join: −5.3…0.0, 1.58 mm), and the CT study's
+//!    average agrees with the label study's at Dice 0.8419 (0.8292 with the
+//!    join; session 21).
 //!
 //! The tracked classes (right, left, nasopharynx; 0 elsewhere) serve the
 //! landmarks (the AMS surrogate's floor is then the cavity's, not the
@@ -40,6 +48,7 @@
 
 use super::AlignError;
 use super::ams::PlaneAxes;
+use super::septum_share::septum_share;
 use crate::prep::{AirwayClass, AirwayMask};
 use crate::volume::Geometry;
 use nalgebra::Vector3;
@@ -62,6 +71,16 @@ const JOIN_BAND_MM: f64 = 9.0;
 
 /// Height of the choanae above the floor (mm; adult choanae are about 25 mm high).
 const CHOANA_HEIGHT_MM: f64 = 25.0;
+
+/// The choana plane is the first from the join on where the septum divides
+/// less than this share of the height ([`septum_share`]): on the 9
+/// NasalSeg CT cases 0.4 / 0.5 / 0.6 put it 1.04 / 0.46 / 1.24 mm (mean)
+/// from the label cut along y (the join: 1.58 mm).
+pub const CHOANA_SEPTUM_SHARE: f64 = 0.5;
+
+/// How far behind the join (mm) the choana plane is looked for; beyond, the
+/// join's plane is kept (the 9 CT cases: 0–4.1 mm).
+const CHOANA_SEARCH_MM: f64 = 10.0;
 
 /// What the tracking found.
 #[derive(Debug, Clone)]
@@ -208,6 +227,16 @@ fn select(lab: &Array2<u32>, ids: &[bool]) -> Array2<bool> {
 
 /// Tracks the cavities and the nasopharynx (see the module docs).
 pub fn track(mask: &AirwayMask, axes: &PlaneAxes) -> Result<Tracked, AlignError> {
+    track_with(mask, axes, CHOANA_SEPTUM_SHARE)
+}
+
+/// [`track`] with the choana plane the first from the join on whose septum
+/// share is below `septum_share_below` (above 1: the join itself).
+pub fn track_with(
+    mask: &AirwayMask,
+    axes: &PlaneAxes,
+    septum_share_below: f64,
+) -> Result<Tracked, AlignError> {
     let g = mask.classes.geometry;
     let data = &mask.classes.data;
     let (ax, sign) = ap_axis(&g);
@@ -401,13 +430,39 @@ pub fn track(mask: &AirwayMask, axes: &PlaneAxes) -> Result<Tracked, AlignError>
     let (rm, np_plane) = merged.ok_or(AlignError::Missing(
         "the choanae: the two nasal cavities never meet behind the septum",
     ))?;
-    // Choana: half a plane behind the last sided plane, at the centroid of
-    // that plane's (uneroded) air components holding the tracked sides.
-    let (p_front, p_back) = (order[rm - 1], order[rm]);
+    // 4. Nasopharynx, and the choana plane: the first plane from the join on
+    // where the septum divides less than half of the height
+    // ([`septum_share`]), within `CHOANA_SEARCH_MM` of the join.
+    let step_mm = g2[ax].0;
+    let search = (CHOANA_SEARCH_MM / step_mm).floor() as usize;
+    let share_of =
+        |p: usize, m: &Array2<bool>| septum_share(m, |i, j| world(ax, p, i, j), [si, sj], axes);
+    let sides = &rp | &lp;
+    let mut npp = np_plane;
+    put(order[rm], &npp, AirwayClass::Nasopharynx, &mut classes);
+    let mut choana_at =
+        (share_of(order[rm], &npp) < septum_share_below).then(|| (rm, sides.clone()));
+    for (r, &p) in order.iter().enumerate().skip(rm + 1) {
+        let (lab, sizes) = components(&air_of(p));
+        let h = overlapping(&lab, sizes.len(), &npp);
+        let next = select(&lab, &h);
+        if !next.iter().any(|v| *v) {
+            break;
+        }
+        put(p, &next, AirwayClass::Nasopharynx, &mut classes);
+        if choana_at.is_none() && r - rm <= search && share_of(p, &next) < septum_share_below {
+            choana_at = Some((r, npp.clone()));
+        }
+        npp = next;
+    }
+    let (rc, front_tracked) = choana_at.unwrap_or((rm, sides));
+    // Choana: half a plane behind the plane before the choana plane, at the
+    // centroid of that plane's (uneroded) air components holding what was
+    // tracked there.
+    let (p_front, p_back) = (order[rc - 1], order[rc]);
     let full = data.index_axis(Axis(ax), p_front).mapv(|v| v != 0);
     let (flab, fsizes) = components(&full);
-    let sides = &rp | &lp;
-    let ids = overlapping(&flab, fsizes.len(), &sides);
+    let ids = overlapping(&flab, fsizes.len(), &front_tracked);
     let mut pts = Vec::new();
     for ((i, j), &l) in flab.indexed_iter() {
         if l != 0 && ids[l as usize] {
@@ -429,18 +484,6 @@ pub fn track(mask: &AirwayMask, axes: &PlaneAxes) -> Result<Tracked, AlignError>
         n += 1.0;
     }
     let choana = s / n;
-    // 4. Nasopharynx.
-    let mut npp = np_plane;
-    put(p_back, &npp, AirwayClass::Nasopharynx, &mut classes);
-    for &p in &order[rm + 1..] {
-        let (lab, sizes) = components(&air_of(p));
-        let h = overlapping(&lab, sizes.len(), &npp);
-        npp = select(&lab, &h);
-        if !npp.iter().any(|v| *v) {
-            break;
-        }
-        put(p, &npp, AirwayClass::Nasopharynx, &mut classes);
-    }
     Ok(Tracked { classes, choana })
 }
 
@@ -487,5 +530,37 @@ mod tests {
             "band split by the plane"
         );
         assert!((t.choana.y - 60.0).abs() < 1.0, "{:?}", t.choana);
+    }
+
+    /// Two cavities (x 10–14 and 18–22, z 10–30; 1 mm voxels) whose septum
+    /// (x 15–17) slants like the vomer's free edge: at y = 60 + k it still
+    /// divides the rows z ≥ 10 + 2k. The tracker joins the sides at y = 62
+    /// (4 open rows, more than a bridge); the septum's share of the 21 rows
+    /// first drops below half at y = 66 (9 of 21). The choana is there, not
+    /// at the join.
+    #[test]
+    fn the_choana_is_where_the_septum_divides_less_than_half_the_height() {
+        let mut air = Array3::from_elem((32, 100, 40), false);
+        air.slice_mut(s![10..23, 5..90, 10..31]).fill(true);
+        for y in 5..90usize {
+            let top_open = if y < 60 { 10 } else { 10 + 2 * (y - 60) };
+            for z in top_open.min(31)..31 {
+                air.slice_mut(s![15..18, y, z]).fill(false);
+            }
+        }
+        let g = Geometry::from_spacing([1.0; 3], [0.0; 3]).unwrap();
+        let mask = AirwayMask {
+            classes: Volume {
+                data: air.mapv(|a| if a { AirwayClass::Air as u8 } else { 0 }),
+                geometry: g,
+            },
+        };
+        let axes = PlaneAxes::new(Vector3::new(16.0, 40.0, 20.0), Vector3::x());
+        let t = track(&mask, &axes).unwrap();
+        // Half a plane in front of y = 66.
+        assert!((t.choana.y - 65.5).abs() < 1e-9, "{:?}", t.choana);
+        // The nasopharynx still starts at the join.
+        assert_eq!(t.classes[[12, 62, 12]], AirwayClass::Nasopharynx as u8);
+        assert_eq!(t.classes[[12, 61, 12]], AirwayClass::Right as u8);
     }
 }
