@@ -153,6 +153,24 @@ fn main() -> anyhow::Result<()> {
             dice,
             dice_l
         );
+        if std::env::var("YEXT").is_ok() {
+            // Airway pixels per slice behind y = 70 mm (normalised), label and CT.
+            let per_y = |s: &SliceStack| {
+                let mut c = std::collections::BTreeMap::<i64, usize>::new();
+                for (_, y, _) in keys(s) {
+                    *c.entry(y).or_default() += 1;
+                }
+                c
+            };
+            let (pl, pc) = (per_y(&s_lab), per_y(&s_ct));
+            let row = |c: &std::collections::BTreeMap<i64, usize>| {
+                (70..=95)
+                    .map(|y| format!("{:5}", c.get(&y).copied().unwrap_or(0)))
+                    .collect::<String>()
+            };
+            println!("  y 70..95 label {}", row(&pl));
+            println!("  y 70..95 CT    {}", row(&pc));
+        }
         if std::env::var("HIST").is_ok() {
             let lab: std::collections::HashSet<_> = keys(&s_lab).into_iter().collect();
             for (k, set) in [(0usize, keys(&s_lab)), (1usize, keys(&s_ct_l))] {
