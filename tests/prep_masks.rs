@@ -374,7 +374,9 @@ fn ct_roof_cells_and_slits_bring_the_mask_nearer_the_labels() {
 /// labelled airway. Measured (session 18, native grid): P074 9.96 mL
 /// dropped, 0.00 mL of it in labels 3–5, Dice with labels 3–5 0.702 → 0.766
 /// (of the study's finished mask inside the slicing box: 0.714 → 0.807);
-/// the other 8 cases 0 voxels.
+/// the other 8 cases 0 voxels. Session 22, with the lip air below the
+/// nostrils (in front of the AMS, > 15 mm below the AMS–choana line): P044
+/// loses 1.60 mL (Dice 0.742 -> 0.764), P059 0.09 mL, none of it labelled.
 #[test]
 fn ct_mouth_air_is_dropped_and_the_nasal_airway_kept() {
     let Some(root) = common::shared("data/nasalseg") else {
@@ -419,8 +421,15 @@ fn ct_mouth_air_is_dropped_and_the_nasal_airway_kept() {
         if *id == "P074" {
             assert!(n as f64 * vv >= 8.0, "{id}: only {:.2} mL dropped", n as f64 * vv);
             assert!(after >= before + 0.04, "{id}: Dice {before} -> {after}");
+        } else if *id == "P044" {
+            // The lip air below the nostrils (more than 15 mm below the
+            // AMS–choana line in front of the AMS).
+            let ml = n as f64 * vv;
+            assert!((1.0..=2.5).contains(&ml), "{id}: {ml:.2} mL dropped");
+            assert!(after > before, "{id}: Dice {before} -> {after}");
         } else {
-            assert!(n as f64 * vv <= 0.05, "{id}: {:.2} mL dropped", n as f64 * vv);
+            // P059: 0.09 mL of lip air (session 22); the others none.
+            assert!(n as f64 * vv <= 0.12, "{id}: {:.2} mL dropped", n as f64 * vv);
         }
     });
 }

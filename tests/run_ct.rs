@@ -61,6 +61,12 @@
 //! (the CT average ends 2 mm earlier, at 86 against 88 mm). Oracles on the
 //! masks: without the CT air more than 2 mm from the labels 0.858, with the
 //! label AMS 0.841 (no gain).
+//! Session 22, the lip air below the nostrils dropped with the mouth's
+//! (`prep::oral`: in front of the AMS, > 15 mm below the AMS–choana line;
+//! P044 1.60 mL): 0.8428 (right 0.797, left 0.802, nasopharynx 0.878).
+//! Oracles: the label mid-sagittal plane 0.840 (no gain); the CT air more
+//! than 2 mm from the labels taken out of one case at a time: P059 0.849,
+//! P044 0.845, P074 0.843, all 9 0.858.
 //!
 //! Two full runs (about 3 min on 2 cores). CI runs them and holds the
 //! agreement at its present 0.838 (a regression test of the CT path); the
@@ -100,13 +106,16 @@ fn ct_and_label_studies_compared() -> Option<serde_json::Value> {
         assert_eq!(subjects.lines().count(), 10, "{subjects}");
         assert_eq!(subjects.matches(",ok,").count(), 9, "{subjects}");
         if name == "ct" {
-            // P074's open mouth is told (prep::oral), and no other subject's.
-            let mouths: Vec<String> = common::run_warnings(&out)
+            // P074's open mouth and P044's lip air are told (prep::oral),
+            // and no other subject's.
+            let mut mouths: Vec<String> = common::run_warnings(&out)
                 .into_iter()
                 .filter(|w| w.contains("air in the mouth"))
                 .collect();
-            assert_eq!(mouths.len(), 1, "{mouths:?}");
-            assert!(mouths[0].starts_with("P074: 10.0 mL"), "{mouths:?}");
+            mouths.sort();
+            assert_eq!(mouths.len(), 2, "{mouths:?}");
+            assert!(mouths[0].starts_with("P044: 1.6 mL"), "{mouths:?}");
+            assert!(mouths[1].starts_with("P074: 10.0 mL"), "{mouths:?}");
         }
         outs.push(out);
     }
@@ -135,14 +144,14 @@ fn ct_study_runs_and_keeps_its_agreement_with_the_label_study() {
     println!("Dice of the CT and label averages' median masks: {d:.4} (the issue's target 0.85)");
     assert!(
         d >= 0.838,
-        "Dice {d:.4} fell below the 0.8419 of session 21"
+        "Dice {d:.4} fell below the 0.8428 of session 22"
     );
     // The studies' landmarks differ by about a slice along y, no more.
     assert!(c["best_offset_mm"].as_f64().unwrap().abs() <= 2.0, "{c}");
 }
 
 #[test]
-#[ignore = "the issue's target, not met (0.842); two full studies (~3 min)"]
+#[ignore = "the issue's target, not met (0.843); two full studies (~3 min)"]
 fn ct_average_agrees_with_the_label_average_of_the_same_cases() {
     let Some(c) = ct_and_label_studies_compared() else {
         return;

@@ -313,7 +313,8 @@ pub fn drop_roof_cells(mask: &AirwayMask, lm: &Landmarks) -> (AirwayMask, usize)
 /// The rest of the `drop_sinuses` option once the landmarks `lm` are known
 /// (found on the mask of [`drop_sinuses`]): the air of the mouth
 /// ([`crate::prep::oral`]: under the palate, reached from the choana only
-/// the way round through the oropharynx), the cells under the roof
+/// the way round through the oropharynx, and between lip and teeth below
+/// the nostrils), the cells under the roof
 /// ([`drop_roof_cells`]), then the growth into thin slits of `ct`
 /// ([`crate::prep::slits`], after the landmarks: grown before them it moved
 /// the AMS of P001 from 4.2 to 6.5 mm off the label AMS and the study's

@@ -304,7 +304,7 @@ pub fn prepare_with(
             let mouth_ml = finish.oral as f64 * ct.geometry.voxel_volume().0 / 1000.0;
             if mouth_ml >= MOUTH_WARNING_ML {
                 warnings.push(format!(
-                    "{mouth_ml:.1} mL of air in the mouth (under the palate, joined to the airway through the oropharynx) dropped from the airway"
+                    "{mouth_ml:.1} mL of air in the mouth (under the palate, joined to the airway through the oropharynx, or between lip and teeth below the nostrils) dropped from the airway"
                 ));
             }
             let pl = &lm.midsagittal;

@@ -19,6 +19,14 @@
 //!   in a straight line (the straight line taken as at least
 //!   [`OralParams::near_mm`]).
 //!
+//! Air in front of the AMS that lies more than [`OralParams::lip_below_mm`]
+//! below the AMS–choana line is oral too, whatever the way round: the oral
+//! vestibule (between the upper lip and the teeth), which the outside air
+//! joins to the nostrils past the removal of the air in front of the face.
+//! The nostrils lie higher: on the 27 NasalSeg label maps (their own
+//! landmarks) labels 3–5 in front of the AMS reach 3.7–11.5 mm below the
+//! line, never more.
+//!
 //! Pieces of air that lose their link to the airway when these voxels go
 //! (mouth air beside them) go too. The air under the soft palate, behind the
 //! choana, stays: from the choana it is reached straight down the pharynx.
@@ -51,6 +59,9 @@ pub struct OralParams {
     /// Straight distances shorter than this count as this, mm (near the
     /// choana a short detour is no evidence).
     pub near_mm: f64,
+    /// In front of the AMS, air more than this below the AMS–choana line is
+    /// the oral vestibule's, mm (module docs).
+    pub lip_below_mm: f64,
 }
 
 impl Default for OralParams {
@@ -60,6 +71,7 @@ impl Default for OralParams {
             below_mm: 5.0,
             detour: 2.0,
             near_mm: 5.0,
+            lip_below_mm: 15.0,
         }
     }
 }
@@ -106,7 +118,15 @@ pub fn drop_oral_air(
         let p = world(i, j, k);
         let y = ant_post.dot(&(p - ams));
         let z = sup.dot(&(p - ams));
-        if y <= -params.front_mm || y >= length || z >= -params.below_mm {
+        if y >= length || z >= -params.below_mm {
+            continue;
+        }
+        if y < 0.0 && z < -params.lip_below_mm {
+            oral[[i, j, k]] = true;
+            dropped += 1;
+            continue;
+        }
+        if y <= -params.front_mm {
             continue;
         }
         let straight = (p - src_world).norm().max(params.near_mm);
@@ -276,6 +296,43 @@ mod tests {
         let (d2, n2) = drop_oral_air(&mask(&nose), ams, choana, Vector3::x(), &params);
         assert_eq!(n2, 0);
         assert_eq!(d2.classes.data, mask(&nose).classes.data);
+    }
+
+    /// A nose (z 40–43, y 10–39) whose nostril hangs down in front of the
+    /// AMS (y 10–19, to z 30: 10 mm below the floor) and on to a sheet of lip
+    /// air (y 10–15, z 15–29: 11–25 mm below). The lip air more than 15 mm
+    /// below goes, and what it leaves cut off; the nostril stays. With the
+    /// rule set past the sheet nothing goes.
+    #[test]
+    fn the_lip_air_below_the_nostrils_goes_and_the_nostril_stays() {
+        let mut air = Array3::from_elem((8, 44, 46), false);
+        air.slice_mut(s![2..6, 10..40, 40..44]).fill(true); // nose
+        air.slice_mut(s![2..6, 10..20, 30..40]).fill(true); // nostril
+        air.slice_mut(s![2..6, 10..16, 15..30]).fill(true); // lip
+        let g = Geometry::from_spacing([1.0; 3], [0.0; 3]).unwrap();
+        let mask = AirwayMask {
+            classes: Volume {
+                data: air.mapv(|a| if a { AirwayClass::Air as u8 } else { 0 }),
+                geometry: g,
+            },
+        };
+        let (ams, choana) = (Vector3::new(3.5, 20.0, 40.0), Vector3::new(3.5, 39.0, 40.0));
+        let (d, n) = drop_oral_air(&mask, ams, choana, Vector3::x(), &OralParams::default());
+        let k = &d.classes.data;
+        assert!(k.slice(s![2..6, 10..40, 40..44]).iter().all(|v| *v != 0));
+        assert!(k.slice(s![2..6, 10..20, 30..40]).iter().all(|v| *v != 0));
+        // z < 25 lies more than 15 mm below the floor at z 40.
+        assert!(k.slice(s![2..6, 10..16, 15..25]).iter().all(|v| *v == 0));
+        assert!(k.slice(s![2..6, 10..16, 26..30]).iter().all(|v| *v != 0));
+        assert_eq!(n, 4 * 6 * 10);
+        let params = OralParams {
+            lip_below_mm: 26.0,
+            ..OralParams::default()
+        };
+        assert_eq!(
+            drop_oral_air(&mask, ams, choana, Vector3::x(), &params).1,
+            0
+        );
     }
 
     #[test]
