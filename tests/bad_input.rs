@@ -291,12 +291,7 @@ fn all_27_nasalseg_cases_have_cavities_and_sinuses_on_their_sides() {
         sinuses: Some([1, 2]),
         ..LabelSpec::default()
     };
-    let mut files: Vec<_> = std::fs::read_dir(&dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.to_string_lossy().ends_with("_seg.nrrd"))
-        .collect();
-    files.sort();
+    let files = common::label_files(&dir);
     assert_eq!(files.len(), 27);
     let mut with_sinuses = 0;
     for f in &files {

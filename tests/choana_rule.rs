@@ -15,8 +15,8 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 use rhinomorph::align::{air, ams::PlaneAxes, landmarks, track};
 use rhinomorph::io::{self, ReadLimits};
+use rhinomorph::prep::AirwayMask;
 use rhinomorph::prep::mask::{self, MaskParams};
-use rhinomorph::prep::{AirwayClass, AirwayMask};
 
 /// (join, septum-share rule) offsets (mm, + = behind) of the tracked choana
 /// from the label choana along the AMS → choana axis.
@@ -27,15 +27,7 @@ fn offsets(path: &std::path::Path) -> (f64, f64) {
         .unwrap();
     let m = mask::from_labels(&labels, &MaskParams::default()).unwrap();
     let lm = landmarks::from_label_mask(&m).unwrap();
-    let unsided = AirwayMask {
-        classes: rhinomorph::volume::Volume {
-            data: m
-                .classes
-                .data
-                .mapv(|v| if v != 0 { AirwayClass::Air as u8 } else { 0 }),
-            geometry: m.classes.geometry,
-        },
-    };
+    let unsided = AirwayMask::unsided(&m.airway(), m.classes.geometry);
     let (c, n) = air::plane(&unsided).unwrap();
     let axes = PlaneAxes::new(c, n);
     let axis = (Vector3::from(lm.choana) - Vector3::from(lm.ams)).normalize();
@@ -52,12 +44,7 @@ fn the_tracked_choana_of_the_label_masks_stays_near_the_annotators_cut() {
     let Some(root) = common::shared("data/nasalseg/labels") else {
         return;
     };
-    let mut files: Vec<_> = std::fs::read_dir(&root)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.to_string_lossy().ends_with("_seg.nrrd"))
-        .collect();
-    files.sort();
+    let files = common::label_files(&root);
     assert_eq!(files.len(), 27);
     let offs: Vec<(f64, f64)> = files.par_iter().map(|p| offsets(p)).collect();
     for (p, (j, s)) in files.iter().zip(&offs) {

@@ -479,12 +479,7 @@ mod tests {
             }
         });
         let g = Geometry::from_spacing([1.0; 3], [0.0; 3]).unwrap();
-        let mask = AirwayMask {
-            classes: Volume {
-                data: air.mapv(|a| if a { AirwayClass::Air as u8 } else { 0 }),
-                geometry: g,
-            },
-        };
+        let mask = AirwayMask::unsided(&air, g);
         let cavities = AirwayMask {
             classes: Volume {
                 data: air.mapv(|a| if a { AirwayClass::Right as u8 } else { 0 }),

@@ -490,7 +490,7 @@ pub fn track_with(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::volume::{Geometry, Volume};
+    use crate::volume::Geometry;
     use ndarray::s;
 
     /// Two cavities (x 10–14 right, 18–22 left; 1 mm voxels, y posterior)
@@ -507,12 +507,7 @@ mod tests {
         air.slice_mut(s![10..23, 5..10, 6..10]).fill(true);
         air.slice_mut(s![10..23, 60..81, 10..31]).fill(true);
         let g = Geometry::from_spacing([1.0; 3], [0.0; 3]).unwrap();
-        let mask = AirwayMask {
-            classes: Volume {
-                data: air.mapv(|a| if a { AirwayClass::Air as u8 } else { 0 }),
-                geometry: g,
-            },
-        };
+        let mask = AirwayMask::unsided(&air, g);
         let axes = PlaneAxes::new(Vector3::new(16.0, 40.0, 20.0), Vector3::x());
         let t = track(&mask, &axes).unwrap();
         let c = |i, j, k| t.classes[[i, j, k]];
@@ -549,12 +544,7 @@ mod tests {
             }
         }
         let g = Geometry::from_spacing([1.0; 3], [0.0; 3]).unwrap();
-        let mask = AirwayMask {
-            classes: Volume {
-                data: air.mapv(|a| if a { AirwayClass::Air as u8 } else { 0 }),
-                geometry: g,
-            },
-        };
+        let mask = AirwayMask::unsided(&air, g);
         let axes = PlaneAxes::new(Vector3::new(16.0, 40.0, 20.0), Vector3::x());
         let t = track(&mask, &axes).unwrap();
         // Half a plane in front of y = 66.

@@ -267,8 +267,7 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::prep::AirwayClass;
-    use crate::volume::{Geometry, Volume};
+    use crate::volume::Geometry;
     use ndarray::{Array3, s};
 
     /// Two cavities (x 2–5 and 9–12, z 0–14) and, in coronal planes y 3–6,
@@ -283,12 +282,7 @@ mod tests {
         air.slice_mut(s![3..6, 3..7, 18..22]).fill(true); // cell
         air.slice_mut(s![0..1, 3..7, 2..7]).fill(true); // meatus piece
         let g = Geometry::from_spacing([1.0; 3], [0.0; 3]).unwrap();
-        let m = AirwayMask {
-            classes: Volume {
-                data: air.mapv(|a| if a { AirwayClass::Air as u8 } else { 0 }),
-                geometry: g,
-            },
-        };
+        let m = AirwayMask::unsided(&air, g);
         let (d, n) = drop_islands_above(
             &m,
             Vector3::new(7.5, 0.0, 0.0),
@@ -319,12 +313,7 @@ mod tests {
         air.slice_mut(s![11..12, 3..7, 17..22]).fill(true); // cleft beside the septum
         air.slice_mut(s![3..5, 12..14, 18..22]).fill(true); // a cell outside the y range
         let g = Geometry::from_spacing([1.0; 3], [0.0; 3]).unwrap();
-        let m = AirwayMask {
-            classes: Volume {
-                data: air.mapv(|a| if a { AirwayClass::Air as u8 } else { 0 }),
-                geometry: g,
-            },
-        };
+        let m = AirwayMask::unsided(&air, g);
         let (d, n) = drop_high_islands(
             &m,
             |p| p,

@@ -71,6 +71,15 @@ pub struct AirwayMask {
 }
 
 impl AirwayMask {
+    /// Unsided airway ([`AirwayClass::Air`]) where `air` is true.
+    pub fn unsided(air: &Array3<bool>, geometry: Geometry) -> Self {
+        Self {
+            classes: Volume {
+                data: air.mapv(|a| if a { AirwayClass::Air as u8 } else { 0 }),
+                geometry,
+            },
+        }
+    }
     /// Airway (any class) as a boolean volume.
     pub fn airway(&self) -> Array3<bool> {
         self.classes.data.mapv(|c| c != 0)
@@ -410,14 +419,8 @@ pub fn from_ct(
             });
     }
     let kept_voxels = keep.iter().filter(|k| **k).count();
-    let classes = keep.mapv(|k| if k { AirwayClass::Air as u8 } else { 0 });
     Ok((
-        AirwayMask {
-            classes: Volume {
-                data: classes,
-                geometry: g,
-            },
-        },
+        AirwayMask::unsided(&keep, g),
         CtAirReport {
             air_voxels,
             removed_voxels,
@@ -584,12 +587,7 @@ mod tests {
         air.slice_mut(s![31..40, 27..29, 11..13]).fill(true); // neck
         air.slice_mut(s![40..56, 20..36, 10..26]).fill(true); // sinus
         let g = Geometry::from_spacing([1.0; 3], [0.0; 3]).unwrap();
-        let m = AirwayMask {
-            classes: Volume {
-                data: air.mapv(|a| if a { AirwayClass::Air as u8 } else { 0 }),
-                geometry: g,
-            },
-        };
+        let m = AirwayMask::unsided(&air, g);
         let seed = nalgebra::Vector3::new(30.0, 56.0, 12.0);
         let (d, r) = drop_chambers(&m, seed, &MaskParams::default()).unwrap();
         assert_eq!(r.chambers, 1);
@@ -617,12 +615,7 @@ mod tests {
         // ball: one room, nothing dropped.
         let mut wide = air.clone();
         wide.slice_mut(s![36..44, 30..56, 10..18]).fill(true);
-        let m = AirwayMask {
-            classes: Volume {
-                data: wide.mapv(|a| if a { AirwayClass::Air as u8 } else { 0 }),
-                geometry: g,
-            },
-        };
+        let m = AirwayMask::unsided(&wide, g);
         let (w, r) = drop_chambers(&m, seed, &MaskParams::default()).unwrap();
         assert_eq!(r.chambers, 0);
         assert_eq!(w, m);

@@ -249,7 +249,6 @@ fn airway_distances(mask: &AirwayMask, source: (usize, usize, usize)) -> ndarray
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::prep::AirwayClass;
     use crate::volume::{Geometry, Volume};
     use ndarray::{Array3, s};
 
@@ -268,12 +267,7 @@ mod tests {
         air.slice_mut(s![2..6, 34..38, 0..33]).fill(true); // back of the tongue
         air.slice_mut(s![2..6, 38..40, 0..2]).fill(true); // isthmus
         let g = Geometry::from_spacing([1.0; 3], [0.0; 3]).unwrap();
-        let mask = |a: &Array3<bool>| AirwayMask {
-            classes: Volume {
-                data: a.mapv(|a| if a { AirwayClass::Air as u8 } else { 0 }),
-                geometry: g,
-            },
-        };
+        let mask = |a: &Array3<bool>| AirwayMask::unsided(a, g);
         let (ams, choana) = (Vector3::new(3.5, 20.0, 40.0), Vector3::new(3.5, 40.0, 40.0));
         let params = OralParams {
             front_mm: 5.0,
@@ -310,12 +304,7 @@ mod tests {
         air.slice_mut(s![2..6, 10..20, 30..40]).fill(true); // nostril
         air.slice_mut(s![2..6, 10..16, 15..30]).fill(true); // lip
         let g = Geometry::from_spacing([1.0; 3], [0.0; 3]).unwrap();
-        let mask = AirwayMask {
-            classes: Volume {
-                data: air.mapv(|a| if a { AirwayClass::Air as u8 } else { 0 }),
-                geometry: g,
-            },
-        };
+        let mask = AirwayMask::unsided(&air, g);
         let (ams, choana) = (Vector3::new(3.5, 20.0, 40.0), Vector3::new(3.5, 39.0, 40.0));
         let (d, n) = drop_oral_air(&mask, ams, choana, Vector3::x(), &OralParams::default());
         let k = &d.classes.data;

@@ -28,6 +28,17 @@ pub fn shared(rel: &str) -> Option<PathBuf> {
     None
 }
 
+/// The NasalSeg label maps (`*_seg.nrrd`) in `dir`, sorted by name.
+pub fn label_files(dir: &std::path::Path) -> Vec<PathBuf> {
+    let mut files: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.to_string_lossy().ends_with("_seg.nrrd"))
+        .collect();
+    files.sort();
+    files
+}
+
 /// The built `rhinomorph` binary (integration tests run it as a user would).
 pub fn bin() -> std::process::Command {
     std::process::Command::new(env!("CARGO_BIN_EXE_rhinomorph"))
