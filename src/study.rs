@@ -16,6 +16,8 @@
 //! # hu_threshold = -400          # kind = ct
 //! # ams = "bone"                 # kind = ct: AMS from bone (default) or "floor" (the label surrogate)
 //! # drop_sinuses = false         # kind = ct: true drops the paranasal sinuses from the mask
+//! # atlas = ["ref/P007_seg.nrrd"] # kind = ct, drop_sinuses: reference label maps of other people;
+//! # atlas_min_subjects = 3        #   air where fewer of them reach is dropped (align::atlas)
 //!
 //! [[subjects]]
 //! file = "data/P001_seg.nrrd"    # id = file name up to its first `_` or `.` → P001
@@ -199,9 +201,26 @@ pub enum InputKind {
         /// when false, so the cache keys of existing CT studies stay.
         #[serde(skip_serializing_if = "std::ops::Not::not")]
         drop_sinuses: bool,
+        /// `atlas = [...]`: the occupancy atlas of these reference label
+        /// maps limits the mask ([`crate::align::atlas`]); not serialised
+        /// when absent, so the cache keys of other CT studies stay.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        atlas: Option<AtlasSpec>,
     },
     /// Surface meshes of the airway.
     Mesh,
+}
+
+/// The reference label maps of a CT study's occupancy atlas
+/// ([`crate::align::atlas`]) and how many of them must reach a place for
+/// the CT's air there to stay.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AtlasSpec {
+    /// Reference label maps (labels 3, 4, 5: NasalSeg's numbering), resolved.
+    pub files: Vec<PathBuf>,
+    /// Fewest references that must hold airway in a bin
+    /// (default [`crate::align::atlas::ATLAS_MIN_SUBJECTS`]).
+    pub min_subjects: u16,
 }
 
 /// The input kind's name (the `kind` key and `--kind` option).
@@ -513,6 +532,8 @@ struct InputToml {
     hu_threshold: Option<Spanned<f64>>,
     ams: Option<Spanned<crate::align::ct::CtAms>>,
     drop_sinuses: Option<Spanned<bool>>,
+    atlas: Option<Spanned<Vec<String>>>,
+    atlas_min_subjects: Option<Spanned<i64>>,
 }
 
 #[derive(Deserialize)]
@@ -674,6 +695,12 @@ impl Study {
             if let Some(d) = &input.drop_sinuses {
                 return Err(cx.err(d.span(), "`drop_sinuses` is only for `kind = \"ct\"`"));
             }
+            if let Some(a) = &input.atlas {
+                return Err(cx.err(a.span(), "`atlas` is only for `kind = \"ct\"`"));
+            }
+        }
+        if let (Some(m), None) = (&input.atlas_min_subjects, &input.atlas) {
+            return Err(cx.err(m.span(), "`atlas_min_subjects` needs `atlas`"));
         }
         let prep_hu_given = prep_span.is_some()
             && text
@@ -717,6 +744,49 @@ impl Study {
                     hu_threshold: hu,
                     ams: input.ams.as_ref().map(|a| *a.get_ref()).unwrap_or_default(),
                     drop_sinuses: input.drop_sinuses.as_ref().is_some_and(|d| *d.get_ref()),
+                    atlas: match &input.atlas {
+                        None => None,
+                        Some(a) => {
+                            if !input.drop_sinuses.as_ref().is_some_and(|d| *d.get_ref()) {
+                                return Err(cx.err(
+                                    a.span(),
+                                    "`atlas` limits the mask of `drop_sinuses = true`; set it",
+                                ));
+                            }
+                            let files: Vec<PathBuf> =
+                                a.get_ref().iter().map(|f| resolve(f)).collect();
+                            if files.is_empty() {
+                                return Err(cx.err(a.span(), "`atlas` is empty"));
+                            }
+                            if let Some(f) = files.iter().find(|f| !f.is_file()) {
+                                return Err(cx.err(
+                                    a.span(),
+                                    format!("atlas reference {} does not exist", f.display()),
+                                ));
+                            }
+                            let min = match &input.atlas_min_subjects {
+                                None => crate::align::atlas::ATLAS_MIN_SUBJECTS as i64,
+                                Some(m) => *m.get_ref(),
+                            };
+                            if min < 1 || min as usize > files.len() {
+                                let span = input
+                                    .atlas_min_subjects
+                                    .as_ref()
+                                    .map_or(a.span(), |m| m.span());
+                                return Err(cx.err(
+                                    span,
+                                    format!(
+                                        "`atlas_min_subjects` = {min} must be between 1 and the {} atlas references",
+                                        files.len()
+                                    ),
+                                ));
+                            }
+                            Some(AtlasSpec {
+                                files,
+                                min_subjects: min as u16,
+                            })
+                        }
+                    },
                 }
             }
             KindName::Mesh => InputKind::Mesh,
@@ -848,6 +918,7 @@ impl Study {
                 hu_threshold: params.prep.hu_threshold,
                 ams: Default::default(),
                 drop_sinuses: false,
+                atlas: None,
             },
             KindName::Mesh => InputKind::Mesh,
         };

@@ -433,3 +433,77 @@ fn ct_mouth_air_is_dropped_and_the_nasal_airway_kept() {
         }
     });
 }
+
+/// The occupancy atlas (`align::atlas`, the CT study's last mask step) of
+/// the 18 NasalSeg label maps that have no CT, on the 9 that have one
+/// (their finished masks, `finish_sinus_drop`): it raises the mean Dice
+/// with labels 3–5 and lowers no case by more than 0.003, and little of
+/// what it drops is labelled. Measured (session 23, native grid): mean
+/// 0.8679 → 0.8769 (P059 0.837 → 0.862, P074 0.798 → 0.816, P044 and P092
+/// +0.0001), 0.22–3.56 mL dropped per case, 0.05–0.52 mL of it labelled.
+#[test]
+fn ct_atlas_of_other_people_brings_the_mask_nearer_the_labels() {
+    let Some(root) = common::shared("data/nasalseg") else {
+        return;
+    };
+    let refs: Vec<std::path::PathBuf> = common::label_files(&root.join("labels"))
+        .into_iter()
+        .filter(|f| {
+            let name = f.file_name().unwrap().to_string_lossy();
+            !common::NASALSEG_CT_IDS
+                .iter()
+                .any(|id| name.starts_with(id))
+        })
+        .collect();
+    assert_eq!(refs.len(), 18);
+    let atlas = rhinomorph::align::atlas::AirwayAtlas::from_label_files(
+        &refs,
+        Default::default(),
+        &ReadLimits::default(),
+    )
+    .unwrap();
+    assert_eq!(atlas.subjects, 18);
+    let params = MaskParams {
+        drop_sinuses: true,
+        ..Default::default()
+    };
+    let scores: Vec<[f64; 2]> = common::NASALSEG_CT_IDS
+        .par_iter()
+        .map(|id| {
+            let (ct, labels) = common::nasalseg_ct_case(&root, id);
+            let (m, _) = mask::from_ct(&ct, &params).unwrap();
+            let (d, _) = rhinomorph::align::ct::drop_sinuses(&m, &params).unwrap();
+            let lm =
+                rhinomorph::align::ct::from_ct_with(&ct, &d, rhinomorph::align::ct::CtAms::Floor)
+                    .unwrap();
+            let (f, _) = rhinomorph::align::ct::finish_sinus_drop(&d, &ct, &lm);
+            let (a, n) = atlas.drop_rare(&f, &lm, rhinomorph::align::atlas::ATLAS_MIN_SUBJECTS);
+            let vv = ct.geometry.voxel_volume().0 / 1000.0;
+            let labelled = f
+                .classes
+                .data
+                .iter()
+                .zip(a.classes.data.iter())
+                .zip(labels.data.iter())
+                .filter(|((x, y), l)| **x != 0 && **y == 0 && (3..=5).contains(*l))
+                .count();
+            let dice = [&f, &a].map(|m| dice_with_airway_labels(m, &labels));
+            eprintln!(
+                "{id}: atlas drops {:.2} mL, {:.2} mL of it labelled; Dice {:.4} -> {:.4}",
+                n as f64 * vv,
+                labelled as f64 * vv,
+                dice[0],
+                dice[1]
+            );
+            assert!(dice[1] >= dice[0] - 0.003, "{id}: {dice:?}");
+            assert!(
+                labelled as f64 * vv <= 0.6,
+                "{id}: {labelled} labelled voxels dropped"
+            );
+            dice
+        })
+        .collect();
+    let mean = |k: usize| scores.iter().map(|d| d[k]).sum::<f64>() / scores.len() as f64;
+    eprintln!("mean Dice {:.4} -> atlas {:.4}", mean(0), mean(1));
+    assert!(mean(1) >= mean(0) + 0.006, "{} -> {}", mean(0), mean(1));
+}

@@ -67,11 +67,17 @@
 //! Oracles: the label mid-sagittal plane 0.840 (no gain); the CT air more
 //! than 2 mm from the labels taken out of one case at a time: P059 0.849,
 //! P044 0.845, P074 0.843, all 9 0.858.
+//! Session 23, the occupancy atlas of the 18 NasalSeg label maps without a
+//! CT (`align::atlas`; in front of the choana and above the AMS, air where
+//! fewer than 3 of them hold airway dropped; other people than these 9, so
+//! the agreement stays a test): **0.8507** (right 0.815, left 0.806,
+//! nasopharynx 0.878; 51.9 vs 51.0 mL), at least 2 of 18: 0.8490. Oracles
+//! on the masks: the label AMS and choana together 0.862 (the template then
+//! P044, as in the label study), one case at a time 0.828–0.850 (the
+//! template flips between P092 and P029 with them).
 //!
 //! Two full runs (about 3 min on 2 cores). CI runs them and holds the
-//! agreement at its present 0.838 (a regression test of the CT path); the
-//! issue's 0.85 is the ignored test:
-//! `cargo test --release --test run_ct -- --ignored --nocapture`.
+//! agreement at the 0.85.
 
 mod common;
 
@@ -136,26 +142,16 @@ fn airway_dice(c: &serde_json::Value) -> f64 {
 }
 
 #[test]
-fn ct_study_runs_and_keeps_its_agreement_with_the_label_study() {
+fn ct_average_agrees_with_the_label_average_of_the_same_cases() {
     let Some(c) = ct_and_label_studies_compared() else {
         return;
     };
     let d = airway_dice(&c);
     println!("Dice of the CT and label averages' median masks: {d:.4} (the issue's target 0.85)");
     assert!(
-        d >= 0.838,
-        "Dice {d:.4} fell below the 0.8428 of session 22"
+        d >= 0.85,
+        "Dice {d:.4} is below the issue's 0.85 (0.8507 in session 23)"
     );
     // The studies' landmarks differ by about a slice along y, no more.
     assert!(c["best_offset_mm"].as_f64().unwrap().abs() <= 2.0, "{c}");
-}
-
-#[test]
-#[ignore = "the issue's target, not met (0.843); two full studies (~3 min)"]
-fn ct_average_agrees_with_the_label_average_of_the_same_cases() {
-    let Some(c) = ct_and_label_studies_compared() else {
-        return;
-    };
-    let d = airway_dice(&c);
-    assert!(d >= 0.85, "Dice {d:.4}");
 }

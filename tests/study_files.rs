@@ -252,6 +252,7 @@ fn ct_threshold_is_given_once() {
             hu_threshold: -300.0,
             ams: CtAms::Bone,
             drop_sinuses: false,
+            atlas: None,
         }
     );
     assert_eq!(s.params.prep.hu_threshold, -300.0);
@@ -265,6 +266,7 @@ fn ct_threshold_is_given_once() {
             hu_threshold: -400.0,
             ams: CtAms::Bone,
             drop_sinuses: false,
+            atlas: None,
         }
     );
     let (_, s) = fx.study(
@@ -277,6 +279,7 @@ fn ct_threshold_is_given_once() {
             hu_threshold: -400.0,
             ams: CtAms::Floor,
             drop_sinuses: false,
+            atlas: None,
         }
     );
     let (_, r) = fx.study(
@@ -297,6 +300,7 @@ fn ct_threshold_is_given_once() {
             hu_threshold: -400.0,
             ams: CtAms::Bone,
             drop_sinuses: true,
+            atlas: None,
         }
     );
     let (_, r) = fx.study(
@@ -304,6 +308,73 @@ fn ct_threshold_is_given_once() {
         &lab.replace("ams = \"floor\"\n", "drop_sinuses = true\n"),
     );
     assert!(r.unwrap_err().contains("only for `kind = \"ct\"`"));
+}
+
+/// `[input] atlas` (align::atlas): resolved reference files and the
+/// default of 3 references; each misuse an error naming the problem.
+#[test]
+fn ct_atlas_references_are_checked() {
+    let fx = Fixture::new();
+    let ct = "name = \"c\"\n[input]\nkind = \"ct\"\ndrop_sinuses = true\nATLAS[[subjects]]\nfile = \"data/P003_ct.nii.gz\"\n";
+    let with = |a: &str| ct.replace("ATLAS", a);
+    let refs = "atlas = [\"data/P001_seg.nrrd\", \"data/P002_seg.nrrd\", \"data/P001_seg.nrrd\"]\n";
+    let (_, s) = fx.study("a1.toml", &with(refs));
+    match s.unwrap().input {
+        InputKind::Ct {
+            atlas: Some(a),
+            drop_sinuses: true,
+            ..
+        } => {
+            assert_eq!(a.min_subjects, 3);
+            assert_eq!(a.files.len(), 3);
+            assert_eq!(a.files[1], fx.path("data/P002_seg.nrrd"));
+        }
+        other => panic!("{other:?}"),
+    }
+    let (_, s) = fx.study("a2.toml", &with(&format!("{refs}atlas_min_subjects = 1\n")));
+    assert!(
+        matches!(s.unwrap().input, InputKind::Ct { atlas: Some(a), .. } if a.min_subjects == 1)
+    );
+    for (name, text, want) in [
+        (
+            "a3.toml",
+            with(&format!("{refs}atlas_min_subjects = 4\n")),
+            "between 1 and the 3",
+        ),
+        (
+            "a4.toml",
+            with(&format!("{refs}atlas_min_subjects = 0\n")),
+            "between 1 and the 3",
+        ),
+        ("a5.toml", with("atlas = []\n"), "`atlas` is empty"),
+        (
+            "a6.toml",
+            with("atlas = [\"data/P009_seg.nrrd\"]\n"),
+            "P009_seg.nrrd does not exist",
+        ),
+        ("a7.toml", with("atlas_min_subjects = 2\n"), "needs `atlas`"),
+        (
+            "a8.toml",
+            with(refs).replace("drop_sinuses = true\n", ""),
+            "set it",
+        ),
+        (
+            "a9.toml",
+            with(refs)
+                .replace("\"ct\"", "\"labels\"")
+                .replace("drop_sinuses = true\n", "")
+                .replace("P003_ct.nii.gz", "P001_seg.nrrd"),
+            "only for `kind = \"ct\"`",
+        ),
+    ] {
+        let (p, r) = fx.study(name, &text);
+        let e = r.expect_err(name);
+        assert!(e.contains(want), "{name}: want `{want}` in: {e}");
+        assert!(
+            e.contains(&p.display().to_string()),
+            "{name} names the file: {e}"
+        );
+    }
 }
 
 #[test]

@@ -3,6 +3,7 @@
 
 pub mod air;
 pub mod ams;
+pub mod atlas;
 pub mod ct;
 pub mod landmarks;
 pub mod septum_share;

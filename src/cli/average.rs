@@ -29,10 +29,18 @@ pub fn from_study(study: &Study, out: &Path, global: &GlobalArgs) -> anyhow::Res
             nasopharynx: labels.nasopharynx,
             sinuses: labels.sinuses,
         }),
+        InputKind::Ct { atlas: Some(_), .. } => anyhow::bail!(
+            "{}: `[input] atlas` is applied by `rhinomorph run`, not by `average`",
+            study
+                .source
+                .as_deref()
+                .map_or("the study".into(), |p| p.display().to_string())
+        ),
         InputKind::Ct {
             hu_threshold,
             ams,
             drop_sinuses,
+            atlas: None,
         } => Input::Ct {
             hu_threshold: *hu_threshold,
             ams: *ams,

@@ -29,6 +29,17 @@ pub enum Input {
     },
 }
 
+/// The occupancy atlas a CT study's finished mask is limited by
+/// ([`crate::align::atlas::AirwayAtlas::drop_rare`], after
+/// [`crate::align::ct::finish_sinus_drop`]).
+#[derive(Debug, Clone, Copy)]
+pub struct AtlasUse<'a> {
+    /// The atlas.
+    pub atlas: &'a crate::align::atlas::AirwayAtlas,
+    /// Fewest references that must hold airway in a bin.
+    pub min_subjects: u16,
+}
+
 /// A subject after the per-subject stages.
 #[derive(Debug, Clone)]
 pub struct Prepared {
@@ -232,6 +243,7 @@ pub fn prepare(
         truth_passages,
         false,
         None,
+        None,
     )
 }
 
@@ -257,6 +269,7 @@ pub fn prepare_with(
     truth_passages: Option<&Path>,
     fix_sides: bool,
     landmarks_file: Option<&Path>,
+    atlas: Option<AtlasUse<'_>>,
 ) -> anyhow::Result<Prepared> {
     let vol = io::read_volume(path, limits)?;
     let mut warnings = Vec::new();
@@ -301,6 +314,10 @@ pub fn prepare_with(
             Some(ct),
         ) => {
             let (m, finish) = crate::align::ct::finish_sinus_drop(&m, ct, &lm);
+            let m = match atlas {
+                Some(a) => a.atlas.drop_rare(&m, &lm, a.min_subjects).0,
+                None => m,
+            };
             let mouth_ml = finish.oral as f64 * ct.geometry.voxel_volume().0 / 1000.0;
             if mouth_ml >= MOUTH_WARNING_ML {
                 warnings.push(format!(

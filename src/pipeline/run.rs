@@ -55,7 +55,7 @@
 
 use super::average::{StagedSubject, stage};
 use super::cache::{Cache, Entry, KeyBuilder, Lookup};
-use super::prepare::{Input, Prepared, prepare_with, read_stack_scaled};
+use super::prepare::{AtlasUse, Input, Prepared, prepare_with, read_stack_scaled};
 use super::skeleton_spill::SkeletonSpill;
 use crate::io::ReadLimits;
 use crate::prep::mask::LabelSpec;
@@ -280,6 +280,7 @@ pub fn input_of(study: &Study) -> anyhow::Result<Input> {
             hu_threshold,
             ams,
             drop_sinuses,
+            ..
         } => Input::Ct {
             hu_threshold: *hu_threshold,
             ams: *ams,
@@ -594,6 +595,76 @@ impl Runner<'_> {
         let p = &study.params;
         let spill = SkeletonSpill::new()?;
         let (spacing, cell) = (p.slice.spacing_mm, p.register.point_spacing_mm);
+        let atlas_spec = match &study.input {
+            InputKind::Ct { atlas: Some(a), .. } => Some(a),
+            _ => None,
+        };
+        // The references' bytes are part of every key (their paths are in `kind`).
+        let atlas_hash = match atlas_spec {
+            Some(a) => {
+                let mut k = KeyBuilder::new("atlas");
+                for f in &a.files {
+                    k = k.text("reference", &hash_file(f)?.sha256);
+                }
+                k.finish()
+            }
+            None => String::new(),
+        };
+        let key_of = |i: usize| -> Result<String, String> {
+            let s = &study.subjects[i];
+            let (h, truth) = inputs.hashes[i].as_ref().expect("hashed");
+            let landmarks = match &s.landmarks {
+                Some(f) => hash_file(f).map_err(|e| format!("{e:#}"))?.sha256,
+                None => String::new(),
+            };
+            let mut key = KeyBuilder::new("prepare")
+                .text("id", &s.id)
+                .text("input", &h.sha256)
+                .text("truth", truth.as_deref().unwrap_or(""))
+                .json("kind", &study.input)
+                .json("prep", &p.prep)
+                .json("slice", &p.slice)
+                .json("skeleton", &p.skeleton)
+                .text("fix_sides", if opts.fix_sides { "yes" } else { "" });
+            // Only when given, so that keys without a file are unchanged.
+            if !landmarks.is_empty() {
+                key = key.text("landmarks", &landmarks);
+            }
+            if !atlas_hash.is_empty() {
+                key = key.text("atlas", &atlas_hash);
+            }
+            Ok(key.finish())
+        };
+        // The atlas is built once, before the subjects, when one of them is
+        // to be computed (built inside the parallel loop, its own parallel
+        // work could pick up another subject that waits for it).
+        let atlas = match atlas_spec {
+            Some(a)
+                if mode == Mode::Compute
+                    && idx.iter().any(|&i| {
+                        inputs.duplicate_of[i].is_none()
+                            && key_of(i).is_ok_and(|k| !cache.dir("prepare", &k).is_dir())
+                    }) =>
+            {
+                let t = Instant::now();
+                let built = crate::align::atlas::AirwayAtlas::from_label_files(
+                    &a.files,
+                    LabelSpec::default(),
+                    &opts.limits,
+                )?;
+                tracing::info!(
+                    "atlas of {} references built in {:.1} s",
+                    built.subjects,
+                    t.elapsed().as_secs_f64()
+                );
+                Some(built)
+            }
+            _ => None,
+        };
+        let atlas_use = atlas_spec.zip(atlas.as_ref()).map(|(s, a)| AtlasUse {
+            atlas: a,
+            min_subjects: s.min_subjects,
+        });
         let results: Vec<(String, PrepareResult<StagedSubject>)> = idx
             .par_iter()
             .map(|&i| {
@@ -601,28 +672,10 @@ impl Runner<'_> {
                 if let Some(why) = &inputs.duplicate_of[i] {
                     return (String::new(), PrepareResult::Error(why.clone()));
                 }
-                let (h, truth) = inputs.hashes[i].as_ref().expect("hashed");
-                let landmarks = match &s.landmarks {
-                    Some(f) => match hash_file(f) {
-                        Ok(lh) => lh.sha256,
-                        Err(e) => return (String::new(), PrepareResult::Error(format!("{e:#}"))),
-                    },
-                    None => String::new(),
+                let key = match key_of(i) {
+                    Ok(k) => k,
+                    Err(e) => return (String::new(), PrepareResult::Error(e)),
                 };
-                let mut key = KeyBuilder::new("prepare")
-                    .text("id", &s.id)
-                    .text("input", &h.sha256)
-                    .text("truth", truth.as_deref().unwrap_or(""))
-                    .json("kind", &study.input)
-                    .json("prep", &p.prep)
-                    .json("slice", &p.slice)
-                    .json("skeleton", &p.skeleton)
-                    .text("fix_sides", if opts.fix_sides { "yes" } else { "" });
-                // Only when given, so that keys without a file are unchanged.
-                if !landmarks.is_empty() {
-                    key = key.text("landmarks", &landmarks);
-                }
-                let key = key.finish();
                 let r = prepare_cached(
                     cache,
                     &key,
@@ -630,6 +683,7 @@ impl Runner<'_> {
                     &s.files[0],
                     s.landmarks.as_deref(),
                     input,
+                    (atlas_spec, atlas_use),
                     study,
                     opts,
                     mode == Mode::Compute,
@@ -1234,6 +1288,7 @@ fn prepare_cached(
     file: &Path,
     landmarks: Option<&Path>,
     input: Input,
+    atlas: (Option<&crate::study::AtlasSpec>, Option<AtlasUse<'_>>),
     study: &Study,
     opts: &RunOptions,
     compute: bool,
@@ -1262,6 +1317,22 @@ fn prepare_cached(
     if !compute {
         return PrepareResult::Missing;
     }
+    // An entry found corrupt after the atlas was skipped: this subject builds its own.
+    let own_atlas = match atlas {
+        (Some(spec), None) => match crate::align::atlas::AirwayAtlas::from_label_files(
+            &spec.files,
+            LabelSpec::default(),
+            &opts.limits,
+        ) {
+            Ok(a) => Some((a, spec.min_subjects)),
+            Err(e) => return PrepareResult::Error(format!("{e:#}")),
+        },
+        _ => None,
+    };
+    let atlas = atlas.1.or(own_atlas.as_ref().map(|(a, m)| AtlasUse {
+        atlas: a,
+        min_subjects: *m,
+    }));
     let stored = cache.store("prepare", key, |tmp| {
         match prepare_with(
             id,
@@ -1274,6 +1345,7 @@ fn prepare_cached(
             opts.truth_passages.get(id).map(PathBuf::as_path),
             opts.fix_sides,
             landmarks,
+            atlas,
         ) {
             Ok(p) => {
                 std::fs::rename(&p.stack_path, tmp.join("stack.nrrd"))?;
