@@ -507,3 +507,83 @@ fn ct_atlas_of_other_people_brings_the_mask_nearer_the_labels() {
     eprintln!("mean Dice {:.4} -> atlas {:.4}", mean(0), mean(1));
     assert!(mean(1) >= mean(0) + 0.006, "{} -> {}", mean(0), mean(1));
 }
+
+/// `rhinomorph mask --drop-sinuses --ams floor --atlas REFS...` is the CT
+/// study's mask with its atlas step: on P059 with the 18 label maps without
+/// a CT it drops what the library's `AirwayAtlas::drop_rare` drops (3.04 mL,
+/// session 23); an impossible `--atlas-min-subjects` is an error that says
+/// so, and `--atlas` without `--drop-sinuses` is refused.
+#[test]
+fn mask_command_applies_the_atlas() {
+    let Some(root) = common::shared("data/nasalseg") else {
+        return;
+    };
+    let refs: Vec<std::path::PathBuf> = common::label_files(&root.join("labels"))
+        .into_iter()
+        .filter(|f| {
+            let name = f.file_name().unwrap().to_string_lossy();
+            !common::NASALSEG_CT_IDS
+                .iter()
+                .any(|id| name.starts_with(id))
+        })
+        .collect();
+    let dir = tempfile::tempdir().unwrap();
+    let mut ml = Vec::new();
+    for with in [false, true] {
+        let out = dir.path().join(format!("m{with}.nrrd"));
+        let mut cmd = common::bin();
+        cmd.arg("mask")
+            .arg(root.join("ct/P059_img.nrrd"))
+            .args(["--kind", "ct", "--drop-sinuses", "--ams", "floor", "--out"])
+            .arg(&out);
+        if with {
+            cmd.arg("--atlas").args(&refs);
+        }
+        let o = cmd.output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v = io::read_volume(&out, &ReadLimits::default())
+            .unwrap()
+            .to_labels()
+            .unwrap();
+        let n = v.data.iter().filter(|x| **x != 0).count();
+        ml.push(n as f64 * v.geometry.voxel_volume().0 / 1000.0);
+    }
+    let dropped = ml[0] - ml[1];
+    eprintln!("P059: the atlas drops {dropped:.2} mL");
+    assert!((2.8..3.3).contains(&dropped), "dropped {dropped} mL");
+    let o = common::bin()
+        .arg("mask")
+        .arg(root.join("ct/P059_img.nrrd"))
+        .args([
+            "--kind",
+            "ct",
+            "--drop-sinuses",
+            "--ams",
+            "floor",
+            "--atlas-min-subjects",
+            "19",
+            "--out",
+        ])
+        .arg(dir.path().join("x.nrrd"))
+        .arg("--atlas")
+        .args(&refs)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("between 1 and the 18"),
+        "{err}"
+    );
+    assert!(!dir.path().join("x.nrrd").exists());
+    let o = common::bin()
+        .arg("mask")
+        .arg(root.join("ct/P059_img.nrrd"))
+        .args(["--kind", "ct", "--out"])
+        .arg(dir.path().join("y.nrrd"))
+        .arg("--atlas")
+        .arg(&refs[0])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--drop-sinuses"));
+}

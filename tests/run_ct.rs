@@ -71,7 +71,8 @@
 //! CT (`align::atlas`; in front of the choana and above the AMS, air where
 //! fewer than 3 of them hold airway dropped; other people than these 9, so
 //! the agreement stays a test): **0.8507** (right 0.815, left 0.806,
-//! nasopharynx 0.878; 51.9 vs 51.0 mL), at least 2 of 18: 0.8490. Oracles
+//! nasopharynx 0.878; 51.9 vs 51.0 mL); at least 2 / 4 / 5 of 18: 0.8490 /
+//! 0.8504 / 0.8518. 1 and 2 threads give identical tables. Oracles
 //! on the masks: the label AMS and choana together 0.862 (the template then
 //! P044, as in the label study), one case at a time 0.828–0.850 (the
 //! template flips between P092 and P029 with them).

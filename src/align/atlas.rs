@@ -41,7 +41,7 @@ const BINS: [usize; 3] = [100, 80, 30];
 /// of 18 give a mean of 0.8763 / 0.8769 / 0.8767 / 0.8758 against 0.8679
 /// without the atlas (Python prototype); 1.5 or 3 mm bins 0.8766 / 0.8756.
 /// The CT study's agreement with the label study (`tests/run_ct.rs`):
-/// 0.8490 / 0.8507 / 0.8504 with 2 / 3 / 4, 0.8428 without.
+/// 0.8490 / 0.8507 / 0.8504 / 0.8518 with 2 / 3 / 4 / 5, 0.8428 without.
 pub const ATLAS_MIN_SUBJECTS: u16 = 3;
 
 /// Reference counts per bin (see the module docs).
@@ -276,6 +276,35 @@ mod tests {
         // The cavity's voxels above the AMS (z 10 is on the AMS level, not above).
         let (_, all) = atlas.drop_rare(&m, &landmarks(), 4);
         assert_eq!(all, 64 + 12 * 60 * 19);
+    }
+
+    /// A reference that is not a label map, or has no airway, is an error
+    /// naming its file.
+    #[test]
+    fn a_bad_reference_is_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let junk = dir.path().join("P900_seg.nrrd");
+        std::fs::write(&junk, b"NRRD0004\nnot a header\n").unwrap();
+        let e = AirwayAtlas::from_label_files(
+            std::slice::from_ref(&junk),
+            Default::default(),
+            &Default::default(),
+        )
+        .unwrap_err();
+        let msg = format!("{e:#}");
+        assert!(
+            msg.contains("atlas reference") && msg.contains("P900_seg.nrrd"),
+            "{msg}"
+        );
+        let empty = dir.path().join("P901_seg.nrrd");
+        let v = crate::volume::AnyVolume::U8(crate::volume::Volume {
+            data: Array3::from_elem((8, 8, 8), 0u8),
+            geometry: Geometry::from_spacing([1.0; 3], [0.0; 3]).unwrap(),
+        });
+        crate::io::write_volume(&empty, &v).unwrap();
+        let e = AirwayAtlas::from_label_files(&[empty], Default::default(), &Default::default())
+            .unwrap_err();
+        assert!(format!("{e:#}").contains("P901_seg.nrrd"), "{e:#}");
     }
 
     /// A reference counts once per bin however many voxels it has there,

@@ -47,6 +47,15 @@ pub struct InputArgs {
     /// a 6 mm ball) from a CT's mask; by default they stay in.
     #[arg(long)]
     pub drop_sinuses: bool,
+    /// With `--drop-sinuses`: reference label maps (labels 3, 4, 5) of
+    /// other people; in front of the choana and above the AMS the CT's air
+    /// where fewer than `--atlas-min-subjects` of them hold airway is
+    /// dropped (`[input] atlas` of a study; `align::atlas`).
+    #[arg(long, num_args = 1.., value_name = "LABELS", requires = "drop_sinuses")]
+    pub atlas: Vec<PathBuf>,
+    /// Fewest atlas references that must hold airway where a CT's air stays.
+    #[arg(long, default_value_t = crate::align::atlas::ATLAS_MIN_SUBJECTS, value_name = "N", requires = "atlas")]
+    pub atlas_min_subjects: u16,
     /// Where a CT's AMS comes from: `bone` (the front tip of the palate at
     /// the nasal floor) or `floor` (the label path's surrogate on the
     /// tracked cavities), as `[input] ams` of a study; with `floor` and
@@ -282,6 +291,30 @@ impl InputArgs {
                         f.added
                     );
                     loaded.mask = m;
+                    if !self.atlas.is_empty() {
+                        if self.atlas_min_subjects == 0
+                            || usize::from(self.atlas_min_subjects) > self.atlas.len()
+                        {
+                            anyhow::bail!(
+                                "--atlas-min-subjects {} must be between 1 and the {} atlas references",
+                                self.atlas_min_subjects,
+                                self.atlas.len()
+                            );
+                        }
+                        let atlas = crate::align::atlas::AirwayAtlas::from_label_files(
+                            &self.atlas,
+                            Default::default(),
+                            &global.limits(),
+                        )?;
+                        let (m, n) = atlas.drop_rare(&loaded.mask, &lm, self.atlas_min_subjects);
+                        tracing::info!(
+                            "{}: {n} voxels where fewer than {} of the {} atlas references hold airway dropped",
+                            ctx(&self.input),
+                            self.atlas_min_subjects,
+                            atlas.subjects
+                        );
+                        loaded.mask = m;
+                    }
                     loaded.landmarks = Some(lm);
                 }
                 Ok(loaded)
