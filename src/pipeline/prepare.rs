@@ -315,7 +315,16 @@ pub fn prepare_with(
         ) => {
             let (m, finish) = crate::align::ct::finish_sinus_drop(&m, ct, &lm);
             let m = match atlas {
-                Some(a) => a.atlas.drop_rare(&m, &lm, a.min_subjects).0,
+                Some(a) => {
+                    let (kept, n) = a.atlas.drop_rare(&m, &lm, a.min_subjects);
+                    tracing::info!(
+                        "{id}: {:.2} mL of air where fewer than {} of the {} atlas references hold airway dropped",
+                        n as f64 * ct.geometry.voxel_volume().0 / 1000.0,
+                        a.min_subjects,
+                        a.atlas.subjects
+                    );
+                    kept
+                }
                 None => m,
             };
             let mouth_ml = finish.oral as f64 * ct.geometry.voxel_volume().0 / 1000.0;
