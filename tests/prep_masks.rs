@@ -220,12 +220,7 @@ fn mask_command_drops_the_sinuses_when_asked() {
         }
         let o = cmd.output().unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let v = io::read_volume(&out, &ReadLimits::default())
-            .unwrap()
-            .to_labels()
-            .unwrap();
-        let n = v.data.iter().filter(|x| **x != 0).count();
-        ml.push(n as f64 * v.geometry.voxel_volume().0 / 1000.0);
+        ml.push(airway_ml(&out));
     }
     eprintln!(
         "P119 mask {:.2} mL, with --drop-sinuses {:.2} mL",
@@ -434,6 +429,29 @@ fn ct_mouth_air_is_dropped_and_the_nasal_airway_kept() {
     });
 }
 
+/// The 18 NasalSeg label maps that have no CT: the CT study's atlas references.
+fn atlas_references(root: &std::path::Path) -> Vec<std::path::PathBuf> {
+    common::label_files(&root.join("labels"))
+        .into_iter()
+        .filter(|f| {
+            let name = f.file_name().unwrap().to_string_lossy();
+            !common::NASALSEG_CT_IDS
+                .iter()
+                .any(|id| name.starts_with(id))
+        })
+        .collect()
+}
+
+/// The airway volume (mL, non-zero voxels) of a mask file the `mask` command wrote.
+fn airway_ml(path: &std::path::Path) -> f64 {
+    let v = io::read_volume(path, &ReadLimits::default())
+        .unwrap()
+        .to_labels()
+        .unwrap();
+    let n = v.data.iter().filter(|x| **x != 0).count();
+    n as f64 * v.geometry.voxel_volume().0 / 1000.0
+}
+
 /// The occupancy atlas (`align::atlas`, the CT study's last mask step) of
 /// the 18 NasalSeg label maps that have no CT, on the 9 that have one
 /// (their finished masks, `finish_sinus_drop`): it raises the mean Dice
@@ -446,15 +464,7 @@ fn ct_atlas_of_other_people_brings_the_mask_nearer_the_labels() {
     let Some(root) = common::shared("data/nasalseg") else {
         return;
     };
-    let refs: Vec<std::path::PathBuf> = common::label_files(&root.join("labels"))
-        .into_iter()
-        .filter(|f| {
-            let name = f.file_name().unwrap().to_string_lossy();
-            !common::NASALSEG_CT_IDS
-                .iter()
-                .any(|id| name.starts_with(id))
-        })
-        .collect();
+    let refs = atlas_references(&root);
     assert_eq!(refs.len(), 18);
     let atlas = rhinomorph::align::atlas::AirwayAtlas::from_label_files(
         &refs,
@@ -518,15 +528,7 @@ fn mask_command_applies_the_atlas() {
     let Some(root) = common::shared("data/nasalseg") else {
         return;
     };
-    let refs: Vec<std::path::PathBuf> = common::label_files(&root.join("labels"))
-        .into_iter()
-        .filter(|f| {
-            let name = f.file_name().unwrap().to_string_lossy();
-            !common::NASALSEG_CT_IDS
-                .iter()
-                .any(|id| name.starts_with(id))
-        })
-        .collect();
+    let refs = atlas_references(&root);
     let dir = tempfile::tempdir().unwrap();
     let mut ml = Vec::new();
     for with in [false, true] {
@@ -541,12 +543,7 @@ fn mask_command_applies_the_atlas() {
         }
         let o = cmd.output().unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let v = io::read_volume(&out, &ReadLimits::default())
-            .unwrap()
-            .to_labels()
-            .unwrap();
-        let n = v.data.iter().filter(|x| **x != 0).count();
-        ml.push(n as f64 * v.geometry.voxel_volume().0 / 1000.0);
+        ml.push(airway_ml(&out));
     }
     let dropped = ml[0] - ml[1];
     eprintln!("P059: the atlas drops {dropped:.2} mL");

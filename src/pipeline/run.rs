@@ -647,11 +647,7 @@ impl Runner<'_> {
                     }) =>
             {
                 let t = Instant::now();
-                let built = crate::align::atlas::AirwayAtlas::from_label_files(
-                    &a.files,
-                    LabelSpec::default(),
-                    &opts.limits,
-                )?;
+                let built = build_atlas(a, &opts.limits)?;
                 tracing::info!(
                     "atlas of {} references built in {:.1} s",
                     built.subjects,
@@ -1278,6 +1274,14 @@ impl<T> PrepareResult<T> {
     }
 }
 
+/// The occupancy atlas of a study's references (labels 3, 4, 5).
+fn build_atlas(
+    spec: &crate::study::AtlasSpec,
+    limits: &ReadLimits,
+) -> anyhow::Result<crate::align::atlas::AirwayAtlas> {
+    crate::align::atlas::AirwayAtlas::from_label_files(&spec.files, LabelSpec::default(), limits)
+}
+
 /// A subject's prepare entry, computed and stored on a miss when
 /// `compute`, else [`PrepareResult::Missing`].
 #[allow(clippy::too_many_arguments)]
@@ -1319,11 +1323,7 @@ fn prepare_cached(
     }
     // An entry found corrupt after the atlas was skipped: this subject builds its own.
     let own_atlas = match atlas {
-        (Some(spec), None) => match crate::align::atlas::AirwayAtlas::from_label_files(
-            &spec.files,
-            LabelSpec::default(),
-            &opts.limits,
-        ) {
+        (Some(spec), None) => match build_atlas(spec, &opts.limits) {
             Ok(a) => Some((a, spec.min_subjects)),
             Err(e) => return PrepareResult::Error(format!("{e:#}")),
         },
